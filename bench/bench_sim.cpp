@@ -1,0 +1,93 @@
+// bench-sim: time steps of the paper drum from a filled, rotating state.
+//
+// The first run fills the drum (insert, settle) and rotates it for --warmup time units so a
+// flowing layer exists, then caches that state as a checkpoint (build/bench-cache/); later runs
+// start from the cache. It then times --steps steps, prints the table of time per stage and, as
+// its last line, a JSON object with ms_per_step, threads, steps, contacts.
+#include "checkpoint.hpp"
+#include "scene.hpp"
+#include "simulation.hpp"
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <omp.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+
+using namespace tumbler;
+
+int main(int argc, char** argv) {
+  CLI::App app{"bench-sim: time steps of the paper drum"};
+  double ar = 1.0, warmup = 40.0;
+  int threads = 2;
+  std::int64_t steps = 20000;
+  std::string cache = "build/bench-cache";
+  app.add_option("--ar", ar, "spheroid aspect ratio");
+  app.add_option("--threads", threads, "OpenMP threads");
+  app.add_option("--steps", steps, "steps to time");
+  app.add_option("--warmup", warmup, "time units of rotation before timing (when filling)");
+  app.add_option("--cache", cache, "folder for the filled-drum checkpoint");
+  CLI11_PARSE(app, argc, argv);
+  omp_set_num_threads(threads);
+
+  try {
+    Scene scene = parse_scene(builtin_drum_toml(), "<builtin:drum>",
+                              {{"drum.aspect_ratio", std::to_string(ar)}});
+    namespace fs = std::filesystem;
+    fs::create_directories(cache);
+    char name[64];
+    std::snprintf(name, sizeof name, "drum-AR%g-warm%g.h5", ar, warmup);
+    const std::string path = (fs::path(cache) / name).string();
+    State start;
+    if (fs::exists(path)) {
+      start = read_checkpoint(path).state;
+      std::fprintf(stderr, "bench-sim: starting from cached %s (t = %.1f)\n", path.c_str(), start.time);
+    } else {
+      std::fprintf(stderr, "bench-sim: filling the drum (cached afterwards in %s)\n", path.c_str());
+      Simulation fill(scene.model, scene.initial);
+      fill.advance_stage();
+      double run_start = -1;
+      while (fill.state().stage != Stage::Done) {
+        fill.step();
+        fill.advance_stage();
+        if (fill.state().stage == Stage::Run && run_start < 0) {
+          run_start = fill.state().time;
+          std::fprintf(stderr, "bench-sim: settled at t = %.1f, rotating for %.1f\n", run_start, warmup);
+        }
+        if (run_start >= 0 && fill.state().time - run_start >= warmup) break;
+      }
+      start = fill.state();
+      write_checkpoint(path, scene.model, start);
+    }
+
+    Simulation sim(scene.model, start);
+    const auto t0 = std::chrono::steady_clock::now();
+    double contacts = 0;
+    for (std::int64_t k = 0; k < steps; ++k) {
+      sim.step();
+      contacts += static_cast<double>(sim.counters().contacts_last);
+    }
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const StageTimes& t = sim.times();
+    std::printf("%-18s %10s %10s\n", "stage", "seconds", "ms/step");
+    for (int k = 0; k < static_cast<int>(Timer::Count); ++k)
+      std::printf("%-18s %10.3f %10.4f\n", kTimerNames[k], t.seconds[k], 1e3 * t.seconds[k] / steps);
+    std::printf("%-18s %10.3f %10.4f\n", "total", wall, 1e3 * wall / steps);
+    nlohmann::json j;
+    j["ms_per_step"] = 1e3 * wall / static_cast<double>(steps);
+    j["threads"] = threads;
+    j["steps"] = steps;
+    j["contacts"] = contacts / static_cast<double>(steps);
+    j["n_bulk"] = sim.state().n_bulk;
+    j["n_wall"] = sim.state().n() - sim.state().n_bulk;
+    j["aspect_ratio"] = ar;
+    j["neighbour_list_builds"] = sim.counters().list_builds;
+    std::printf("%s\n", j.dump().c_str());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench-sim: %s\n", e.what());
+    return 2;
+  }
+  return 0;
+}

@@ -1,0 +1,72 @@
+// Contact forces for every listed pair, then their sums per particle.
+//
+// Time integration is velocity Verlet (integrator.hpp). Two refinements keep collisions accurate
+// at the paper's strong damping (e = 0.1, where the dashpot force jumps by gamma_n |v_n| when a
+// contact opens or closes):
+//  * dashpots see a predicted end-of-step velocity, v* = v_n + dt (3/2 a_n - 1/2 a_{n-1})
+//    (second order), not the half-step velocity (first order: a 4 % error in e at dt = t_c/50);
+//  * on the step where a contact closes or opens, the non-elastic part of its force is integrated
+//    only over the part of the step the contact existed (trapezoid over that fraction). The
+//    force used to close the step then differs from the one that opens the next, so each pair
+//    yields two forces, `close` and `open`; they are equal except on those steps.
+// Elastic normal forces are continuous at delta = 0 and left as plain Verlet, so an elastic
+// frictionless system keeps Verlet's symplectic energy behaviour.
+#pragma once
+
+#include "contact.hpp"
+#include "model.hpp"
+#include "state.hpp"
+
+#include <vector>
+
+namespace tumbler {
+
+// Per-particle velocities the dashpots see (v*, w*), [n].
+struct Predicted {
+  std::vector<Vec3> v, w;
+};
+
+// Per-pair results of one force evaluation, [n_pairs]. Only `state` is written for every pair;
+// the other slots hold values only where state says so (no per-step clearing of the arrays).
+enum PairState : unsigned char {
+  kApart = 0,     // no force
+  kTouching = 1,  // in contact before and now: f_close = f_open (f_close slot not written)
+  kClosed = 2,    // contact began during this step: f_open and f_close differ
+  kOpened = 3,    // contact ended during this step: only f_close (f_open = 0)
+};
+struct PairForces {
+  std::vector<Vec3> f_open, f_close;       // force on i
+  std::vector<Vec3> b_i, b_j;              // branch vectors, centre -> contact point (torques)
+  std::vector<unsigned char> state;        // PairState
+  void resize(std::size_t n);
+};
+
+// Per-bulk-particle sums, [n_bulk]: force and torque to close this step and to open the next one.
+// (Forces on fixed particles are never needed.)
+struct ParticleForces {
+  std::vector<Vec3> f_open, f_close, t_open, t_close;
+};
+
+// Which pairs touch each bulk particle, in pair order (CSR): entries of particle p are
+// entry[start[p]] .. entry[start[p+1]-1], each 2 k for "p is i of pair k" or 2 k + 1 for "p is j".
+// Rebuilt with the Verlet list; gathering through it sums each particle's forces in pair order,
+// in parallel, with the same result for any thread count.
+struct PairIncidence {
+  std::vector<int> start, entry;
+  std::size_t pairs = 0;        // size of the list it was built for
+  std::int64_t list_build = -1; // which build of the list
+  void build(const State& state);
+};
+
+struct ForceCounters {
+  long contacts = 0;          // pairs in contact after this evaluation
+  double max_overlap = 0.0;   // largest overlap / (smaller radius)
+};
+
+// Evaluate every pair (in parallel); updates each pair's history (xi, f_prev, in_contact).
+ForceCounters compute_pair_forces(const Model& model, State& state, const Predicted& pred,
+                                  PairForces& out);
+// Sum pair results per bulk particle (deterministic order, independent of thread count).
+void accumulate(const State& state, const PairIncidence& inc, const PairForces& pf, ParticleForces& out);
+
+}  // namespace tumbler

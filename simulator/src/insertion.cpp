@@ -1,0 +1,124 @@
+#include "insertion.hpp"
+
+#include "neighbor.hpp"
+
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <sstream>
+
+namespace tumbler {
+
+namespace {
+
+// Uniform double in [0, 1) from the raw 64-bit output (std::uniform_real_distribution is not
+// specified bit for bit across standard libraries).
+double uniform(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
+
+Vec3 random_direction(std::mt19937_64& rng) {
+  const double z = 2.0 * uniform(rng) - 1.0, phi = 2.0 * std::numbers::pi * uniform(rng);
+  const double s = std::sqrt(std::max(0.0, 1.0 - z * z));
+  return {s * std::cos(phi), s * std::sin(phi), z};
+}
+
+Vec3 random_position(const Model& m, double r, std::mt19937_64& rng) {
+  const Domain& d = m.domain;
+  Vec3 x;
+  for (int k = 0; k < 3; ++k) {
+    const double lo = d.periodic[k] ? d.lo[k] : d.lo[k] + r;
+    const double hi = d.periodic[k] ? d.hi[k] : d.hi[k] - r;
+    x[k] = lo + (hi - lo) * uniform(rng);
+  }
+  if (m.drum_radius > 0.0) {  // uniform over the disc in x-z, clear of the wall spheres
+    double wall_r = 0.0;
+    for (const Species& s : m.species)
+      if (s.fixed) wall_r = std::max(wall_r, s.radius);
+    const double rmax = m.drum_radius - wall_r - r - 0.01;
+    const double rho = rmax * std::sqrt(uniform(rng)), phi = 2.0 * std::numbers::pi * uniform(rng);
+    x.x() = m.wall.centre.x() + rho * std::cos(phi);
+    x.z() = m.wall.centre.z() + rho * std::sin(phi);
+  }
+  return x;
+}
+
+}  // namespace
+
+void insert_particles(const Model& model, State& state) {
+  std::mt19937_64 rng(model.seed);
+  if (!state.rng_state.empty()) {
+    std::istringstream in(state.rng_state);
+    in >> rng;
+  }
+  const auto& counts = model.schedule.insert_count;
+  int total = 0;
+  for (int c : counts) total += c;
+  if (total == 0) return;
+
+  std::vector<int> species;
+  std::vector<Vec3> pos, vel;
+  // Everything already present, for overlap checks: explicit particles, then accepted ones.
+  std::vector<Vec3> occ_x(state.x.begin(), state.x.end());
+  std::vector<double> occ_r;
+  for (int p = 0; p < state.n(); ++p) occ_r.push_back(model.species[state.species[p]].radius);
+
+  const long max_trials = 2000L * total + 100000L;
+  long trials = 0;
+  for (int s = 0; s < static_cast<int>(counts.size()); ++s) {
+    const double r = model.species[s].radius;
+    for (int c = 0; c < counts[s]; ++c) {
+      for (;;) {
+        if (++trials > max_trials) {
+          std::ostringstream msg;
+          msg << "insertion failed: placed " << pos.size() << " of " << total
+              << " particles without overlap in " << max_trials
+              << " trials; the domain is too full for random insertion (lower the particle counts "
+                 "or enlarge the drum/box)";
+          throw InsertionError(msg.str());
+        }
+        const Vec3 x = random_position(model, r, rng);
+        bool free = true;
+        for (std::size_t q = 0; q < occ_x.size() && free; ++q) {
+          const double cut = r + occ_r[q];
+          free = min_image(model.domain, x, occ_x[q]).squaredNorm() >= cut * cut;
+        }
+        if (!free) continue;
+        species.push_back(s);
+        pos.push_back(x);
+        vel.push_back(model.schedule.insert_speed * random_direction(rng));
+        occ_x.push_back(x);
+        occ_r.push_back(r);
+        break;
+      }
+    }
+  }
+
+  // New order: explicit bulk, inserted bulk, fixed.
+  State old = state;
+  const int nb_old = old.n_bulk, n_ins = static_cast<int>(pos.size());
+  state.resize(old.n() + n_ins);
+  auto place = [&](int dst, int src) {
+    state.species[dst] = old.species[src];
+    state.x[dst] = old.x[src];
+    state.v[dst] = old.v[src];
+    state.w[dst] = old.w[src];
+    state.x_ref[dst] = old.x_ref[src];
+  };
+  for (int p = 0; p < nb_old; ++p) place(p, p);
+  for (int q = 0; q < n_ins; ++q) {
+    const int p = nb_old + q;
+    state.species[p] = species[q];
+    state.x[p] = pos[q];
+    state.v[p] = vel[q];
+    state.w[p].setZero();
+    state.x_ref[p].setZero();
+  }
+  for (int p = nb_old; p < old.n(); ++p) place(p + n_ins, p);
+  state.n_bulk = nb_old + n_ins;
+  state.pairs.clear();
+  state.list_valid = false;
+  std::ostringstream out;
+  out << rng;
+  state.rng_state = out.str();
+}
+
+}  // namespace tumbler

@@ -1,0 +1,94 @@
+#include "integrator.hpp"
+
+#include <cmath>
+
+namespace tumbler {
+
+void kick_drift(const Model& model, State& state) {
+  const double dt = model.dt, h = 0.5 * model.dt;
+  const Domain& d = model.domain;
+  const int nb = state.n_bulk;
+#pragma omp parallel for schedule(static) if (nb >= kParallelMin)
+  for (int p = 0; p < nb; ++p) {
+    state.v[p] += h * state.a[p];
+    state.w[p] += h * state.alpha[p];
+    Vec3& x = state.x[p];
+    x += dt * state.v[p];
+    for (int k = 0; k < 3; ++k) {
+      if (!d.periodic[k]) continue;
+      const double L = d.hi[k] - d.lo[k];
+      if (x[k] < d.lo[k]) x[k] += L;
+      else if (x[k] >= d.hi[k]) x[k] -= L;
+    }
+  }
+}
+
+void move_wall(const Model& model, State& state) {
+  const int n = state.n();
+  const double om = state.wall_omega;
+  const double cos_t = std::cos(state.wall_angle), sin_t = std::sin(state.wall_angle);
+  const Vec3& c = model.wall.centre;
+  const Vec3 w(0.0, om, 0.0);
+#pragma omp parallel for schedule(static) if (n >= kParallelMin)
+  for (int p = state.n_bulk; p < n; ++p) {
+    state.x[p] = rotate_about_y(c, state.x_ref[p], cos_t, sin_t);
+    const Vec3 r = state.x[p] - c;
+    state.v[p] = w.cross(r);
+    state.w[p] = w;
+  }
+}
+
+void predict(const Model& model, const State& state, Predicted& pred) {
+  const int n = state.n(), nb = state.n_bulk;
+  const double dt = model.dt;
+  pred.v.resize(n);
+  pred.w.resize(n);
+#pragma omp parallel for schedule(static) if (n >= kParallelMin)
+  for (int p = 0; p < n; ++p) {
+    if (p < nb) {
+      pred.v[p] = state.v[p] + dt * state.a[p] - 0.5 * dt * state.a_prev[p];
+      pred.w[p] = state.w[p] + dt * state.alpha[p] - 0.5 * dt * state.alpha_prev[p];
+    } else {
+      pred.v[p] = state.v[p];
+      pred.w[p] = state.w[p];
+    }
+  }
+}
+
+namespace {
+inline Vec3 accel(const Model& m, const Species& s, const Vec3& f) { return f / s.mass + m.gravity; }
+}  // namespace
+
+void kick(const Model& model, State& state, const ParticleForces& pf) {
+  const double h = 0.5 * model.dt;
+  const int nb = state.n_bulk;
+#pragma omp parallel for schedule(static) if (nb >= kParallelMin)
+  for (int p = 0; p < nb; ++p) {
+    const Species& s = model.species[state.species[p]];
+    state.v[p] += h * accel(model, s, pf.f_close[p]);
+    state.w[p] += h * (pf.t_close[p] / s.inertia);
+    state.a_prev[p] = state.a[p];
+    state.alpha_prev[p] = state.alpha[p];
+    state.a[p] = accel(model, s, pf.f_open[p]);
+    state.alpha[p] = pf.t_open[p] / s.inertia;
+  }
+}
+
+void set_accelerations(const Model& model, State& state, const ParticleForces& pf) {
+  for (int p = 0; p < state.n_bulk; ++p) {
+    const Species& s = model.species[state.species[p]];
+    state.a[p] = state.a_prev[p] = accel(model, s, pf.f_open[p]);
+    state.alpha[p] = state.alpha_prev[p] = pf.t_open[p] / s.inertia;
+  }
+}
+
+double kinetic_energy(const Model& model, const State& state) {
+  double e = 0.0;
+  for (int p = 0; p < state.n_bulk; ++p) {
+    const Species& s = model.species[state.species[p]];
+    e += 0.5 * s.mass * state.v[p].squaredNorm() + 0.5 * s.inertia * state.w[p].squaredNorm();
+  }
+  return e;
+}
+
+}  // namespace tumbler

@@ -1,0 +1,34 @@
+// Velocity Verlet for the bulk and the kinematic motion of the wall.
+//
+//   kick_drift: v_{n+1/2} = v_n + dt/2 a_n;  x_{n+1} = x_n + dt v_{n+1/2}   (bulk; w likewise)
+//   move_wall:  fixed particles at the wall angle of t_{n+1}, with their rigid-body v and w
+//   predict:    dashpot velocities v* = v_n + dt (3/2 a_n - 1/2 a_{n-1}) (forces.hpp)
+//   kick:       v_{n+1} = v_{n+1/2} + dt/2 a_close;  then a_{n-1} <- a_n, a_n <- a_open
+// Fixed particles are never integrated. Spheres carry no orientation (issue 3 adds quaternions).
+#pragma once
+
+#include "forces.hpp"
+#include "model.hpp"
+#include "state.hpp"
+
+namespace tumbler {
+
+void kick_drift(const Model& model, State& state);
+void move_wall(const Model& model, State& state);
+void predict(const Model& model, const State& state, Predicted& pred);
+void kick(const Model& model, State& state, const ParticleForces& pf);
+// Set a and alpha (and their previous values) from a force evaluation at the current state;
+// used once before the first step.
+void set_accelerations(const Model& model, State& state, const ParticleForces& pf);
+
+// Wall position of a fixed particle for a given rotation angle about the y axis through `centre`
+// (right-handed about +y: x' = c + R_y(theta) (x_ref - c)).
+inline Vec3 rotate_about_y(const Vec3& centre, const Vec3& x_ref, double cos_t, double sin_t) {
+  const Vec3 r = x_ref - centre;
+  return centre + Vec3(cos_t * r.x() + sin_t * r.z(), r.y(), -sin_t * r.x() + cos_t * r.z());
+}
+
+// Kinetic energy (translational + rotational) of the bulk.
+double kinetic_energy(const Model& model, const State& state);
+
+}  // namespace tumbler

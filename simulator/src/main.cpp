@@ -1,0 +1,77 @@
+// tumbler-sim: run a scene (the paper's drum by default) and write trajectory.h5, checkpoint.h5
+// and summary.json into the output folder.
+#include "checkpoint.hpp"
+#include "runner.hpp"
+#include "scene.hpp"
+
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+using namespace tumbler;
+
+int main(int argc, char** argv) {
+  CLI::App app{"tumbler-sim: DEM of a bidisperse mixture in a rotating drum (or any scene file)"};
+  std::string scene_path, out_dir = "run";
+  std::vector<std::string> sets;
+  double aspect_ratio = -1.0;
+  RunOptions opts;
+  bool print_scene = false;
+  app.add_option("-s,--scene", scene_path, "scene file (TOML, docs/scene.md); default: the paper's drum");
+  app.add_option("--ar", aspect_ratio, "aspect ratio of the spheroids (drum scenes; same as --set drum.aspect_ratio=...)");
+  app.add_option("--set", sets, "override a scene key, e.g. --set drum.rotations=1 (repeatable)");
+  app.add_option("-o,--out", out_dir, "output folder (trajectory.h5, checkpoint.h5, summary.json)");
+  app.add_option("-j,--threads", opts.threads, "OpenMP threads (default: OMP_NUM_THREADS or all cores)");
+  app.add_flag("--resume", opts.resume, "continue from <out>/checkpoint.h5");
+  app.add_option("--max-steps", opts.max_steps, "stop with a checkpoint after this many steps");
+  app.add_flag("--no-trajectory", [&](std::int64_t) { opts.write_trajectory = false; }, "write no trajectory file");
+  app.add_flag("-q,--quiet", opts.quiet, "no progress lines or stage table");
+  app.add_flag("--print-scene", print_scene, "print the resolved scene (every key after defaults) and exit");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : kExitBadInput;
+  }
+  opts.out_dir = out_dir;
+
+  try {
+    if (opts.resume) {
+      const std::string ckpt = (std::filesystem::path(out_dir) / "checkpoint.h5").string();
+      Checkpoint c = read_checkpoint(ckpt);
+      Scene scene = parse_scene(c.resolved_toml, ckpt + " (resolved scene)");
+      scene.model.scene_text = c.scene_text;
+      scene.model.scene_path = c.scene_path;
+      scene.model.resolved_toml = c.resolved_toml;
+      if (c.state.stage == Stage::Done) {
+        std::fprintf(stderr, "tumbler-sim: the run in %s is already complete\n", out_dir.c_str());
+        return kExitOk;
+      }
+      return run(scene.model, std::move(c.state), opts);
+    }
+    Overrides ov;
+    for (const std::string& s : sets) {
+      const auto eq = s.find('=');
+      if (eq == std::string::npos || eq == 0) {
+        std::fprintf(stderr, "tumbler-sim: --set expects key=value, got '%s'\n", s.c_str());
+        return kExitBadInput;
+      }
+      ov[s.substr(0, eq)] = s.substr(eq + 1);
+    }
+    if (aspect_ratio >= 0.0) ov["drum.aspect_ratio"] = std::to_string(aspect_ratio);
+    Scene scene = scene_path.empty() ? parse_scene(builtin_drum_toml(), "<builtin:drum>", ov)
+                                     : load_scene(scene_path, ov);
+    if (print_scene) {
+      std::cout << scene.model.resolved_toml;
+      return kExitOk;
+    }
+    return run(scene.model, std::move(scene.initial), opts);
+  } catch (const SceneError& e) {
+    std::fprintf(stderr, "tumbler-sim: %s\n", e.what());
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tumbler-sim: error: %s\n", e.what());
+    return kExitFailure;
+  }
+}

@@ -1,0 +1,119 @@
+// The immutable description of a simulation: species, contact laws, domain, schedule, output.
+//
+// Stage functions take `const Model&` and a mutable `State&` (as MuJoCo's mjModel / mjData).
+// A Model is built once from a scene (scene.hpp) and never changes during a run; everything that
+// evolves in time, including the drum wall's angle, lives in State (state.hpp).
+//
+// Units are those of the scene; the paper's drum uses sphere diameter d = 1, sphere mass m = 1,
+// gravity g = 1 (design.md §2).
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace tumbler {
+
+using Vec3 = Eigen::Vector3d;
+
+// Shape types index the pair-kernel table (contact_geometry.hpp). Only spheres so far; spheroids
+// (superquadrics with n1 = n2 = 2) are added by issue 3 without changing the table's shape.
+enum class Shape : std::uint8_t { Sphere = 0 };
+inline constexpr int kShapeCount = 1;
+
+struct Species {
+  std::string name;
+  Shape shape = Shape::Sphere;
+  double radius = 0.5;    // bounding radius; for spheres the radius
+  double density = 0.0;   // material density (mass per volume)
+  double mass = 0.0;      // of one particle
+  double inertia = 0.0;   // moment of inertia about any axis through the centre (spheres: 2/5 m r^2)
+  bool fixed = false;     // fixed (wall) particles are moved kinematically, never integrated
+};
+
+// Linear spring-dashpot normal force, linear tangential spring with Coulomb limit, tangential
+// dashpot. Force on the first particle of a pair with overlap delta > 0, unit normal n from the
+// first to the second, relative velocity of the first w.r.t. the second at the contact point
+// v_rel = v_n n + v_t:
+//   F_n = -(kn * delta + gamma_n * v_n) n
+//   F_t = -kt * xi - gamma_t * v_t, limited to mu |F_n| (xi: tangential spring, per-contact history)
+// See docs/contact-model.md for the derivation of kn, gamma_n from e and t_c.
+struct ContactLaw {
+  double kn = 0.0;
+  double gamma_n = 0.0;
+  double kt = 0.0;
+  double gamma_t = 0.0;
+  double mu = 0.0;
+};
+
+// Axis-aligned domain. Periodic axes wrap positions into [lo, hi); non-periodic axes are open
+// (particles may leave them; the drum keeps them in).
+struct Domain {
+  Vec3 lo = Vec3::Zero();
+  Vec3 hi = Vec3::Ones();
+  std::array<bool, 3> periodic{false, false, false};
+  Vec3 length() const { return hi - lo; }
+};
+
+// Kinematic motion of all fixed particles: a rigid rotation about the y axis through `centre`,
+// angle theta(t), angular velocity omega once rotation has started (0 before).
+struct WallMotion {
+  Vec3 centre = Vec3::Zero();
+  double omega = 0.0;  // rad per time unit during the rotating stage
+};
+
+// What happens when, in simulated time. Stages run in this order; any may be skipped.
+//   insert: `insert_count[s]` particles of species s are placed at random without overlap
+//           inside the drum (only for drum scenes);
+//   settle: gravity on, wall still, until the kinetic energy per bulk particle falls below
+//           `settle_ke` (in m g d) or `settle_max_time` passes, at least `settle_min_time`;
+//   run:    the wall turns at `wall.omega` for `run_time` (drum: rotations * 2 pi / omega).
+struct Schedule {
+  std::vector<int> insert_count;  // [n_species]; empty: no insertion
+  double insert_speed = 0.0;      // inserted particles get this speed in a random direction
+  double settle_min_time = 0.0;
+  double settle_max_time = 0.0;   // 0: no settle stage
+  double settle_ke = 0.0;
+  double run_time = 0.0;          // length of the run stage
+};
+
+// Output of trajectory frames during the run stage, times relative to the start of the run stage.
+struct OutputSpec {
+  double interval = 0.01;       // time between frames
+  double start = 0.0;           // first frame at run-stage time >= start
+  double end = 0.0;             // no frames after run-stage time end
+  bool contacts = true;         // write contacts of each frame
+  bool single_precision = false;  // float32 for per-frame values
+  double checkpoint_interval_wall = 600.0;  // seconds of wall time between checkpoints
+  double progress_interval_wall = 5.0;      // seconds of wall time between progress lines
+};
+
+struct Model {
+  std::vector<Species> species;        // [n_species]
+  std::vector<ContactLaw> laws;        // [n_species * n_species], laws[a * n_species + b]
+  Domain domain;
+  Vec3 gravity = Vec3(0.0, 0.0, -1.0);
+  double dt = 1e-3;
+  double skin = 0.1;                   // Verlet-list skin, length units
+  WallMotion wall;
+  Schedule schedule;
+  OutputSpec output;
+
+  // Drum geometry, when the scene is a drum (drum_radius > 0): insertion stays inside it.
+  double drum_radius = 0.0;
+
+  std::uint64_t seed = 1;
+  std::string scene_text;   // the full TOML text the model was built from
+  std::string scene_path;   // where it came from ("<builtin:drum>" for the default)
+  std::string scene_kind;   // "drum" or "box"
+  std::string resolved_toml;  // every parameter after defaults, as TOML (for the trajectory file)
+
+  int n_species() const { return static_cast<int>(species.size()); }
+  const ContactLaw& law(int a, int b) const { return laws[a * n_species() + b]; }
+};
+
+}  // namespace tumbler

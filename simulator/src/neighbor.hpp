@@ -1,0 +1,37 @@
+// Verlet list of candidate pairs, built with a cell grid and kept while no particle has moved
+// more than half the skin since the build.
+//
+// Fits the shapes present: the cell size is set by the largest "ordinary" particle (bulk and
+// small fixed ones); fixed particles much larger than that (a plane made of one huge sphere) are
+// kept out of the grid and tested against every bulk particle directly. Only pairs with at least
+// one bulk particle are listed: fixed particles are never searched against each other.
+// Contact history (the tangential spring) is carried over from the old list to the new one.
+#pragma once
+
+#include "model.hpp"
+#include "state.hpp"
+
+namespace tumbler {
+
+// Minimum-image separation b - a on the periodic axes of the domain.
+inline Vec3 min_image(const Domain& d, const Vec3& a, const Vec3& b) {
+  Vec3 r = b - a;
+  for (int k = 0; k < 3; ++k) {
+    if (!d.periodic[k]) continue;
+    const double L = d.hi[k] - d.lo[k];
+    r[k] -= L * std::floor(r[k] / L + 0.5);  // floor inlines; std::round is a libm call
+  }
+  return r;
+}
+
+struct NeighborStats {
+  long builds = 0;
+  long pairs = 0;  // in the current list
+};
+
+// True when some particle moved more than skin/2 since the last build (or no list exists).
+bool list_needs_rebuild(const Model& model, const State& state);
+// Rebuild state.pairs (sorted by (i, j)), carrying history over; records x_at_build.
+void build_list(const Model& model, State& state);
+
+}  // namespace tumbler

@@ -1,0 +1,172 @@
+#include "simulation.hpp"
+
+#include "insertion.hpp"
+#include "integrator.hpp"
+#include "neighbor.hpp"
+
+#include <cmath>
+
+namespace tumbler {
+
+double StageTimes::total() const {
+  double t = 0.0;
+  for (double s : seconds) t += s;
+  return t;
+}
+
+Simulation::Simulation(Model model, State state) : model_(std::move(model)), state_(std::move(state)) {
+  if (state_.stage != Stage::Insert) {  // resumed: rebuild the scratch arrays for this state
+    pred_.v.assign(state_.n(), Vec3::Zero());
+    pred_.w.assign(state_.n(), Vec3::Zero());
+  }
+}
+
+void Simulation::evaluate_forces() {
+  if (list_needs_rebuild(model_, state_)) {
+    ScopedTimer t(times_, Timer::Neighbor);
+    build_list(model_, state_);
+    ++counters_.list_builds;
+  }
+  ForceCounters fc;
+  {
+    ScopedTimer t(times_, Timer::Contacts);
+    fc = compute_pair_forces(model_, state_, pred_, pair_forces_);
+  }
+  {
+    ScopedTimer t(times_, Timer::Forces);
+    if (incidence_.list_build != counters_.list_builds || incidence_.pairs != state_.pairs.size()) {
+      incidence_.build(state_);
+      incidence_.list_build = counters_.list_builds;
+    }
+    accumulate(state_, incidence_, pair_forces_, particle_forces_);
+  }
+  counters_.contacts_last = fc.contacts;
+  counters_.max_overlap = std::max(counters_.max_overlap, fc.max_overlap);
+}
+
+// Forces at the initial state, so the first half-kick has accelerations to use.
+void Simulation::prime_forces() {
+  move_wall(model_, state_);
+  predict(model_, state_, pred_);
+  evaluate_forces();
+  set_accelerations(model_, state_, particle_forces_);
+}
+
+void Simulation::step() {
+  {
+    ScopedTimer t(times_, Timer::Integration);
+    kick_drift(model_, state_);
+    const double t_next = static_cast<double>(state_.step + 1) * model_.dt;
+    if (state_.stage == Stage::Run) state_.wall_angle = state_.wall_omega * (t_next - state_.stage_start_time);
+    move_wall(model_, state_);
+    predict(model_, state_, pred_);
+  }
+  evaluate_forces();
+  {
+    ScopedTimer t(times_, Timer::Integration);
+    kick(model_, state_, particle_forces_);
+  }
+  ++state_.step;
+  state_.time = static_cast<double>(state_.step) * model_.dt;
+  ++counters_.steps;
+  counters_.contacts_sum += static_cast<double>(counters_.contacts_last);
+}
+
+double Simulation::ke_per_particle_mgd() const {
+  const int nb = state_.n_bulk;
+  if (nb == 0) return 0.0;
+  double m = 0.0, d = 0.0;
+  for (int p = 0; p < nb; ++p) {
+    m += model_.species[state_.species[p]].mass;
+    d += 2.0 * model_.species[state_.species[p]].radius;
+  }
+  m /= nb;
+  d /= nb;
+  const double g = model_.gravity.norm();
+  const double ke = kinetic_energy(model_, state_) / nb;
+  return g > 0.0 ? ke / (m * g * d) : ke / (m * d);
+}
+
+Stage Simulation::advance_stage() {
+  const Schedule& s = model_.schedule;
+  for (;;) {
+    const double t_stage = state_.time - state_.stage_start_time;
+    switch (state_.stage) {
+      case Stage::Insert:
+        insert_particles(model_, state_);
+        state_.stage = s.settle_max_time > 0.0 ? Stage::Settle : Stage::Run;
+        state_.stage_start_time = state_.time;
+        state_.wall_omega = state_.stage == Stage::Run ? model_.wall.omega : 0.0;
+        state_.wall_angle = 0.0;
+        prime_forces();
+        continue;
+      case Stage::Settle: {
+        // Check every 100 steps (the kinetic energy is a sum over the bulk).
+        if (state_.step % 100 != 0) return state_.stage;
+        const bool long_enough = t_stage >= s.settle_min_time;
+        const double ke = ke_per_particle_mgd();
+        const bool calm = ke < s.settle_ke;
+        const bool too_long = t_stage >= s.settle_max_time;
+        if (!(long_enough && calm) && !too_long) return state_.stage;
+        counters_.settle_end_time = t_stage;
+        counters_.settle_end_ke = ke;
+        counters_.settle_hit_max = !calm;
+        state_.stage = Stage::Run;
+        state_.stage_start_time = state_.time;
+        state_.wall_omega = model_.wall.omega;
+        state_.wall_angle = 0.0;
+        continue;
+      }
+      case Stage::Run:
+        if (steps_left_in_run() <= 0) state_.stage = Stage::Done;  // stage_start_time stays the run's
+        return state_.stage;
+      case Stage::Done:
+        return state_.stage;
+    }
+  }
+}
+
+double Simulation::run_time() const {
+  return state_.stage == Stage::Run || state_.stage == Stage::Done ? state_.time - state_.stage_start_time
+                                                                   : 0.0;
+}
+
+std::int64_t Simulation::steps_left_in_run() const {
+  const std::int64_t total = std::llround(model_.schedule.run_time / model_.dt);
+  if (state_.stage != Stage::Run) return state_.stage == Stage::Done ? 0 : total;
+  const std::int64_t done = state_.step - std::llround(state_.stage_start_time / model_.dt);
+  return total - done;
+}
+
+bool Simulation::frame_due() const {
+  if (state_.stage != Stage::Run && state_.stage != Stage::Done) return false;
+  const OutputSpec& o = model_.output;
+  const std::int64_t run_step = state_.step - std::llround(state_.stage_start_time / model_.dt);
+  const double t_frame = o.start + static_cast<double>(state_.frames_written) * o.interval;
+  if (t_frame > o.end + 0.5 * model_.dt) return false;
+  return run_step >= std::llround(t_frame / model_.dt);
+}
+
+void Simulation::mark_frame_written() {
+  ++state_.frames_written;
+  state_.next_frame_time =
+      model_.output.start + static_cast<double>(state_.frames_written) * model_.output.interval;
+}
+
+std::vector<ContactRecord> Simulation::contacts() const {
+  std::vector<ContactRecord> out;
+  if (pair_forces_.state.size() != state_.pairs.size()) return out;  // no evaluation yet
+  for (std::size_t k = 0; k < state_.pairs.size(); ++k) {
+    const unsigned char st = pair_forces_.state[k];
+    if (st != kTouching && st != kClosed) continue;
+    ContactRecord c;
+    c.i = state_.pairs[k].i;
+    c.j = state_.pairs[k].j;
+    c.point = state_.x[c.i] + pair_forces_.b_i[k];
+    c.force = pair_forces_.f_open[k];
+    out.push_back(c);
+  }
+  return out;
+}
+
+}  // namespace tumbler

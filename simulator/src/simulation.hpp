@@ -1,0 +1,101 @@
+// The orchestrator: one time step as a short sequence of stages, each timed
+// (as Box2D's b2World_Step: broad phase -> narrow phase -> solve).
+//
+//   step():  integrate (kick + drift, wall)  ->  neighbour list (rebuild if needed)
+//            -> contacts (pair kernels + contact law)  ->  forces (sums per particle)
+//            -> integrate (closing kick)
+//   advance_stage(): insert -> settle -> run -> done, by the schedule in the Model.
+#pragma once
+
+#include "forces.hpp"
+#include "model.hpp"
+#include "state.hpp"
+#include "trajectory.hpp"
+
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace tumbler {
+
+enum class Timer : int { Neighbor = 0, Contacts, Forces, Integration, Output, Count };
+inline constexpr std::array<const char*, static_cast<int>(Timer::Count)> kTimerNames = {
+    "neighbour search", "contacts", "forces", "integration", "output"};
+
+struct StageTimes {
+  std::array<double, static_cast<int>(Timer::Count)> seconds{};
+  double total() const;
+};
+
+class ScopedTimer {
+ public:
+  ScopedTimer(StageTimes& t, Timer which) : t_(t), which_(which), start_(clock::now()) {}
+  ~ScopedTimer() {
+    t_.seconds[static_cast<int>(which_)] +=
+        std::chrono::duration<double>(clock::now() - start_).count();
+  }
+  ScopedTimer(const ScopedTimer&) = delete;
+  ScopedTimer& operator=(const ScopedTimer&) = delete;
+
+ private:
+  using clock = std::chrono::steady_clock;
+  StageTimes& t_;
+  Timer which_;
+  clock::time_point start_;
+};
+
+struct RunCounters {
+  std::int64_t steps = 0;          // steps taken by this process
+  std::int64_t list_builds = 0;
+  double contacts_sum = 0.0;       // sum over steps of the contact count (for the mean)
+  long contacts_last = 0;
+  double max_overlap = 0.0;        // largest overlap / smaller radius seen
+  double settle_end_time = -1.0;   // when settling ended (if in this process)
+  double settle_end_ke = 0.0;      // mean kinetic energy per bulk particle then, in m g d
+  bool settle_hit_max = false;
+};
+
+class Simulation {
+ public:
+  Simulation(Model model, State state);
+
+  const Model& model() const { return model_; }
+  const State& state() const { return state_; }
+  State& state() { return state_; }
+  const StageTimes& times() const { return times_; }
+  StageTimes& times() { return times_; }
+  const RunCounters& counters() const { return counters_; }
+
+  // Run the Insert stage if due and move on through the schedule's stages as their end
+  // conditions are met. Returns the stage now current.
+  Stage advance_stage();
+  void step();
+
+  // Mean kinetic energy per bulk particle in units of m g d (m, d: mean bulk mass, diameter).
+  double ke_per_particle_mgd() const;
+  // Steps until the run stage ends (from now; during settle, the run stage's whole length).
+  std::int64_t steps_left_in_run() const;
+  // Run-stage time (0 before the run stage).
+  double run_time() const;
+  // Whether the step just taken is an output step, and the contacts of the current state.
+  bool frame_due() const;
+  std::vector<ContactRecord> contacts() const;
+  void mark_frame_written();
+
+ private:
+  void prime_forces();
+  void evaluate_forces();
+
+  Model model_;
+  State state_;
+  StageTimes times_;
+  RunCounters counters_;
+  Predicted pred_;
+  PairForces pair_forces_;
+  PairIncidence incidence_;
+  ParticleForces particle_forces_;
+};
+
+}  // namespace tumbler

@@ -1,0 +1,67 @@
+// The mutable state of a simulation. Arrays are indexed by particle id; bulk (integrated)
+// particles come first, [0, n_bulk), fixed (wall) particles after them, [n_bulk, n).
+#pragma once
+
+#include "model.hpp"
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace tumbler {
+
+// Loops over fewer items than this run serially: a parallel region costs a few microseconds, and
+// far more when the machine is oversubscribed (tests running side by side).
+inline constexpr int kParallelMin = 1024;
+
+enum class Stage : std::uint8_t { Insert = 0, Settle = 1, Run = 2, Done = 3 };
+const char* stage_name(Stage s);
+
+// A candidate pair of the Verlet list with its contact history. i < j; i is always a bulk
+// particle (fixed-fixed pairs are never listed).
+struct Pair {
+  std::int32_t i = 0, j = 0;
+  Vec3 xi = Vec3::Zero();          // tangential spring (history), in the current tangent plane
+  Vec3 f_prev = Vec3::Zero();      // previous step's non-elastic force on i (for entry/exit correction)
+  bool in_contact = false;         // overlapping at the previous step
+};
+
+struct State {
+  // per particle, [n]
+  std::vector<int> species;        // species index
+  std::vector<Vec3> x;             // position (periodic axes wrapped into the domain)
+  std::vector<Vec3> v;             // velocity
+  std::vector<Vec3> w;             // angular velocity
+  std::vector<Vec3> a;             // acceleration of the last force evaluation (opening half-kick)
+  std::vector<Vec3> alpha;         // angular acceleration, likewise
+  std::vector<Vec3> a_prev;        // acceleration one step earlier (velocity predictor)
+  std::vector<Vec3> alpha_prev;
+  std::vector<Vec3> x_ref;         // fixed particles: position at wall angle 0; bulk: unused
+
+  int n_bulk = 0;
+
+  // Verlet list
+  std::vector<Pair> pairs;         // sorted by (i, j)
+  std::vector<Vec3> x_at_build;    // [n] positions when the list was built (unwrapped displacement)
+  bool list_valid = false;
+
+  // clocks
+  std::int64_t step = 0;           // steps since t = 0
+  double time = 0.0;
+  Stage stage = Stage::Insert;
+  double stage_start_time = 0.0;   // time when the current stage began
+  double wall_angle = 0.0;         // rotation of the wall about y (rad)
+  double wall_omega = 0.0;         // current angular velocity of the wall
+
+  // output bookkeeping
+  std::int64_t frames_written = 0;
+  double next_frame_time = 0.0;    // run-stage time of the next frame
+
+  // random generator state (std::mt19937_64 serialised), used by insertion
+  std::string rng_state;
+
+  int n() const { return static_cast<int>(x.size()); }
+  void resize(int n);
+};
+
+}  // namespace tumbler

@@ -1,0 +1,75 @@
+// Small hand-built models for the physics tests (independent of the scene parser).
+#pragma once
+
+#include "model.hpp"
+#include "simulation.hpp"
+#include "state.hpp"
+
+#include <cmath>
+#include <numbers>
+
+namespace tumbler::testing {
+
+// Linear spring-dashpot law for restitution e and collision time tc at reduced mass m_eff
+// (the textbook inversion, written out independently of the scene parser).
+inline ContactLaw law_from(double e, double tc, double m_eff, double mu, double kt_ratio = 2.0 / 7.0,
+                           double gt_ratio = 2.0 / 7.0) {
+  const double le = std::log(e);
+  ContactLaw l;
+  l.kn = m_eff * (std::numbers::pi * std::numbers::pi + le * le) / (tc * tc);
+  l.gamma_n = -2.0 * m_eff * le / tc;
+  l.kt = kt_ratio * l.kn;
+  l.gamma_t = gt_ratio * l.gamma_n;
+  l.mu = mu;
+  return l;
+}
+
+inline Species sphere(const std::string& name, double r, double mass, bool fixed = false) {
+  Species s;
+  s.name = name;
+  s.radius = r;
+  s.mass = mass;
+  s.density = mass / (4.0 / 3.0 * std::numbers::pi * r * r * r);
+  s.inertia = 0.4 * mass * r * r;
+  s.fixed = fixed;
+  return s;
+}
+
+// A box scene: `species`, one law for all pairs, no insertion or settling, run for run_time.
+inline Model box_model(std::vector<Species> species, const ContactLaw& law, double dt, Vec3 lo, Vec3 hi,
+                       std::array<bool, 3> periodic, Vec3 gravity, double run_time) {
+  Model m;
+  m.species = std::move(species);
+  m.laws.assign(m.species.size() * m.species.size(), law);
+  m.domain.lo = lo;
+  m.domain.hi = hi;
+  m.domain.periodic = periodic;
+  m.gravity = gravity;
+  m.dt = dt;
+  m.schedule.run_time = run_time;
+  m.output.end = run_time;
+  m.scene_kind = "box";
+  return m;
+}
+
+// State with the given particles (bulk first, then fixed).
+struct P {
+  int species;
+  Vec3 x, v = Vec3::Zero(), w = Vec3::Zero();
+};
+inline State make_state(const Model& m, const std::vector<P>& ps) {
+  State s;
+  s.resize(static_cast<int>(ps.size()));
+  int nb = 0;
+  for (std::size_t k = 0; k < ps.size(); ++k) {
+    s.species[k] = ps[k].species;
+    s.x[k] = s.x_ref[k] = ps[k].x;
+    s.v[k] = ps[k].v;
+    s.w[k] = ps[k].w;
+    if (!m.species[ps[k].species].fixed) ++nb;
+  }
+  s.n_bulk = nb;
+  return s;
+}
+
+}  // namespace tumbler::testing

@@ -1,0 +1,245 @@
+// Tests of checkpoints (checkpoint.hpp): every State field comes back bit for bit (memcmp on the
+// doubles; special values such as -0.0, NaN payloads, denormals and infinities included), the
+// write is atomic (no .tmp left, a stale .tmp from a killed write is harmless), and reading a
+// missing file, a file of another format version or a non-checkpoint fails naming the file.
+#include "checkpoint.hpp"
+#include "h5.hpp"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <random>
+#include <sstream>
+
+namespace tumbler {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    std::string tmpl = (fs::path(testing::TempDir()) / "tumbler_ckpt_XXXXXX").string();
+    path = mkdtemp(tmpl.data()) ? fs::path(tmpl) : fs::path();
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+  std::string operator/(const std::string& name) const { return (path / name).string(); }
+};
+
+// Doubles with arbitrary bit patterns, including the ones a text or float round trip would lose.
+double special(int k) {
+  switch (k % 8) {
+    case 0: return -0.0;
+    case 1: return std::numeric_limits<double>::denorm_min() * 3;
+    case 2: return std::numeric_limits<double>::infinity();
+    case 3: {
+      std::uint64_t bits = 0x7ff8dead0000beefULL;  // a NaN with a payload
+      double d;
+      std::memcpy(&d, &bits, sizeof d);
+      return d;
+    }
+    default: return 0.1 * k + 1.0 / 3.0;
+  }
+}
+
+State make_state(int n_bulk, int n_fixed, int n_pairs, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  auto random_double = [&] {
+    std::uint64_t bits = rng();
+    bits &= ~(0x7ffULL << 52);
+    bits |= (0x3ffULL + rng() % 16) << 52;  // finite, varied exponents
+    double d;
+    std::memcpy(&d, &bits, sizeof d);
+    return d;
+  };
+  auto random_vec = [&] { return Vec3(random_double(), random_double(), random_double()); };
+  State s;
+  s.resize(n_bulk + n_fixed);
+  s.n_bulk = n_bulk;
+  for (int p = 0; p < s.n(); ++p) {
+    s.species[p] = p < n_bulk ? static_cast<int>(rng() % 3) : 3;
+    for (auto* arr : {&s.x, &s.v, &s.w, &s.a, &s.alpha, &s.a_prev, &s.alpha_prev, &s.x_ref, &s.x_at_build})
+      (*arr)[p] = random_vec();
+  }
+  s.v[0] = Vec3(special(0), special(1), special(2));
+  s.w[1] = Vec3(special(3), -special(2), special(5));
+  for (int k = 0; k < n_pairs; ++k) {
+    Pair p;
+    p.i = k % n_bulk;
+    p.j = (k * 3 + 1) % s.n();
+    p.xi = random_vec();
+    p.f_prev = k == 0 ? Vec3(special(3), special(0), special(1)) : random_vec();
+    p.in_contact = k % 3 != 0;
+    s.pairs.push_back(p);
+  }
+  s.list_valid = n_pairs > 0;
+  s.step = 123456789012LL;
+  s.time = random_double();
+  s.stage = Stage::Run;
+  s.stage_start_time = random_double();
+  s.wall_angle = -random_double();
+  s.wall_omega = special(1);
+  s.frames_written = 77;
+  s.next_frame_time = random_double();
+  std::mt19937_64 gen(seed + 1);
+  gen.discard(1000);
+  std::ostringstream os;
+  os << gen;
+  s.rng_state = os.str();
+  return s;
+}
+
+Model make_model() {
+  Model m;
+  m.resolved_toml = "kind = \"drum\"\n[output]\ninterval = 0.5\n";
+  m.scene_text = "# the scene\nkind = \"drum\"\n\xc3\xa9t\xc3\xa9 = 1\n";  // UTF-8 survives
+  m.scene_path = "scenes/drum.toml";
+  return m;
+}
+
+template <class T>
+void expect_bits(const std::vector<T>& a, const std::vector<T>& b, const char* what) {
+  ASSERT_EQ(a.size(), b.size()) << what;
+  if (!a.empty()) {
+    EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(T)), 0) << what;
+  }
+}
+void expect_bits(double a, double b, const char* what) { EXPECT_EQ(std::memcmp(&a, &b, sizeof a), 0) << what; }
+
+void expect_identical(const State& a, const State& b) {
+  expect_bits(a.species, b.species, "species");
+  expect_bits(a.x, b.x, "x");
+  expect_bits(a.v, b.v, "v");
+  expect_bits(a.w, b.w, "w");
+  expect_bits(a.a, b.a, "a");
+  expect_bits(a.alpha, b.alpha, "alpha");
+  expect_bits(a.a_prev, b.a_prev, "a_prev");
+  expect_bits(a.alpha_prev, b.alpha_prev, "alpha_prev");
+  expect_bits(a.x_ref, b.x_ref, "x_ref");
+  expect_bits(a.x_at_build, b.x_at_build, "x_at_build");
+  EXPECT_EQ(a.n_bulk, b.n_bulk);
+  ASSERT_EQ(a.pairs.size(), b.pairs.size());
+  for (std::size_t k = 0; k < a.pairs.size(); ++k) {
+    EXPECT_EQ(a.pairs[k].i, b.pairs[k].i);
+    EXPECT_EQ(a.pairs[k].j, b.pairs[k].j);
+    EXPECT_EQ(std::memcmp(a.pairs[k].xi.data(), b.pairs[k].xi.data(), sizeof(Vec3)), 0) << "xi " << k;
+    EXPECT_EQ(std::memcmp(a.pairs[k].f_prev.data(), b.pairs[k].f_prev.data(), sizeof(Vec3)), 0) << "f_prev " << k;
+    EXPECT_EQ(a.pairs[k].in_contact, b.pairs[k].in_contact);
+  }
+  EXPECT_EQ(a.list_valid, b.list_valid);
+  EXPECT_EQ(a.step, b.step);
+  expect_bits(a.time, b.time, "time");
+  EXPECT_EQ(a.stage, b.stage);
+  expect_bits(a.stage_start_time, b.stage_start_time, "stage_start_time");
+  expect_bits(a.wall_angle, b.wall_angle, "wall_angle");
+  expect_bits(a.wall_omega, b.wall_omega, "wall_omega");
+  EXPECT_EQ(a.frames_written, b.frames_written);
+  expect_bits(a.next_frame_time, b.next_frame_time, "next_frame_time");
+  EXPECT_EQ(a.rng_state, b.rng_state);
+}
+
+TEST(Checkpoint, StateFieldsAreKnown) {
+  // If this fails, State gained (or lost) a field: add it to kFields in checkpoint.cpp and to
+  // expect_identical / make_state here, then update the size below.
+  EXPECT_EQ(sizeof(State), 376u);  // x86-64, libstdc++
+}
+
+TEST(Checkpoint, RoundTripsEveryFieldBitForBit) {
+  TempDir dir;
+  const std::string path = dir / "run.ckpt";
+  const Model m = make_model();
+  const State s = make_state(5, 3, 6, 42);
+  write_checkpoint(path, m, s);
+  Checkpoint c = read_checkpoint(path);
+  expect_identical(s, c.state);
+  EXPECT_EQ(c.resolved_toml, m.resolved_toml);
+  EXPECT_EQ(c.scene_text, m.scene_text);
+  EXPECT_EQ(c.scene_path, m.scene_path);
+  // the serialised generator resumes the same stream
+  std::mt19937_64 a, b(43);
+  std::istringstream(c.state.rng_state) >> a;
+  b.discard(1000);
+  EXPECT_EQ(a(), b());
+}
+
+TEST(Checkpoint, RoundTripsEmptyPairsAndEmptyStrings) {
+  TempDir dir;
+  const std::string path = dir / "run.ckpt";
+  State s = make_state(4, 0, 0, 7);
+  s.stage = Stage::Insert;
+  s.rng_state.clear();
+  s.x_at_build.clear();  // a list never built
+  write_checkpoint(path, Model{}, s);
+  Checkpoint c = read_checkpoint(path);
+  expect_identical(s, c.state);
+  EXPECT_TRUE(c.state.pairs.empty());
+  EXPECT_TRUE(c.state.x_at_build.empty());
+  EXPECT_EQ(c.resolved_toml, "");
+  EXPECT_EQ(c.scene_path, "");
+}
+
+TEST(Checkpoint, OverwriteIsAtomicAndLeavesNoTemporary) {
+  TempDir dir;
+  const std::string path = dir / "run.ckpt";
+  write_checkpoint(path, make_model(), make_state(5, 3, 6, 1));
+  // a stale temporary from a write that was killed must not matter
+  std::ofstream(path + ".tmp") << "half a checkpoint";
+  const State second = make_state(6, 2, 4, 2);
+  write_checkpoint(path, make_model(), second);
+  EXPECT_FALSE(fs::exists(path + ".tmp"));
+  expect_identical(second, read_checkpoint(path).state);
+  // a failed write (directory vanished) throws and leaves nothing behind
+  EXPECT_THROW(write_checkpoint(dir / "no/such/dir/run.ckpt", make_model(), second), std::exception);
+  EXPECT_FALSE(fs::exists(dir / "no"));
+}
+
+template <class F>
+void expect_error_naming(F f, const std::string& needle) {
+  try {
+    f();
+    ADD_FAILURE() << "no exception; expected one naming " << needle;
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+  }
+}
+
+TEST(Checkpoint, RefusesMissingForeignAndOtherVersionFiles) {
+  TempDir dir;
+  const std::string missing = dir / "missing.ckpt";
+  expect_error_naming([&] { read_checkpoint(missing); }, missing);
+
+  const std::string text = dir / "text.ckpt";
+  std::ofstream(text) << "not HDF5\n";
+  expect_error_naming([&] { read_checkpoint(text); }, text);
+
+  const std::string other = dir / "other.h5";
+  {
+    h5::File f = h5::File::create(other);
+    f.root().set_attr("answer", std::int32_t{42});
+  }
+  expect_error_naming([&] { read_checkpoint(other); }, other);
+
+  const std::string v2 = dir / "v2.ckpt";
+  write_checkpoint(v2, make_model(), make_state(2, 1, 1, 3));
+  {
+    h5::File f = h5::File::open(v2, h5::Access::ReadWrite);
+    f.root().set_attr("format_version", std::vector<std::int32_t>{2, 0});
+  }
+  expect_error_naming([&] { read_checkpoint(v2); }, v2);
+  expect_error_naming([&] { read_checkpoint(v2); }, "format version 2.0");
+
+  const std::string truncated = dir / "truncated.ckpt";
+  write_checkpoint(truncated, make_model(), make_state(50, 10, 40, 4));
+  fs::resize_file(truncated, fs::file_size(truncated) / 2);
+  expect_error_naming([&] { read_checkpoint(truncated); }, truncated);
+}
+
+}  // namespace
+}  // namespace tumbler

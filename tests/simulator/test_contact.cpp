@@ -1,0 +1,132 @@
+// Binary collisions and rolling against analytic results.
+#include "contact.hpp"
+#include "integrator.hpp"
+#include "sim_fixtures.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace tumbler;
+using namespace tumbler::testing;
+
+namespace {
+
+struct Collision {
+  double duration;     // between the free-flight extrapolations of first touch and separation
+  double restitution;  // -(relative normal speed after) / (before)
+};
+
+// Analytic linear spring-dashpot collision for reduced mass m_eff: x'' = -(k x + g x')/m_eff.
+Collision analytic(const ContactLaw& l, double m_eff) {
+  const double w0sq = l.kn / m_eff, eta = l.gamma_n / (2.0 * m_eff);
+  const double tc = std::numbers::pi / std::sqrt(w0sq - eta * eta);
+  return {tc, std::exp(-eta * tc)};
+}
+
+// Head-on collision along x of sphere 0 (moving at +v0) with sphere 1 (moving at -v1, or fixed).
+// Start a non-integer number of steps before contact so the touch falls inside a step.
+Collision simulate(const Model& m, bool second_fixed, double v0, double v1, double phase) {
+  const double gap0 = (3.0 + phase) * m.dt * (v0 + v1);
+  State s = make_state(m, {{0, Vec3(-0.5 - 0.5 * gap0, 0, 0), Vec3(v0, 0, 0)},
+                           {second_fixed ? 2 : 1, Vec3(0.5 + 0.5 * gap0, 0, 0), Vec3(-v1, 0, 0)}});
+  if (second_fixed) {  // a fixed partner stays put: put the mover's whole gap on its side
+    s.x[0].x() = -1.0 - gap0;
+    s.x[1] = s.x_ref[1] = Vec3::Zero();
+  }
+  s.stage = Stage::Insert;
+  Simulation sim(m, s);
+  sim.advance_stage();
+  auto gap = [&] {
+    const State& st = sim.state();
+    return (st.x[1] - st.x[0]).norm() - 1.0;
+  };
+  auto rel_speed = [&] {
+    const State& st = sim.state();
+    return st.v[0].x() - st.v[1].x();  // approach speed along x
+  };
+  const double u_in = rel_speed();
+  const double t_touch = gap0 / u_in;  // free flight before contact is exact
+  bool touched = false;
+  for (int k = 0; k < 100000; ++k) {
+    sim.step();
+    const double g = gap();
+    if (g < 0) touched = true;
+    if (touched && g > 0) {
+      sim.step();  // one more free-flight step: velocities are final
+      const double u_out = rel_speed();
+      const double t_sep = sim.state().time - gap() / (-u_out);
+      return {t_sep - t_touch, -u_out / u_in};
+    }
+  }
+  ADD_FAILURE() << "collision did not end";
+  return {};
+}
+
+Model collision_model(double e, double steps_per_tc) {
+  const double tc = 0.05;
+  const ContactLaw law = law_from(e, tc, 0.5, 0.5);
+  return box_model({sphere("a", 0.5, 1.0), sphere("b", 0.5, 1.0), sphere("wall", 0.5, 1.0, true)}, law,
+                   tc / steps_per_tc, Vec3(-5, -5, -5), Vec3(5, 5, 5), {false, false, false},
+                   Vec3::Zero(), 10.0);
+}
+
+// Largest relative error over several phases of the touch within a step.
+std::pair<double, double> worst_error(double e, double steps_per_tc, bool fixed) {
+  const Model m = collision_model(e, steps_per_tc);
+  const Collision ref = analytic(m.law(0, 1), fixed ? 1.0 : 0.5);
+  double err_t = 0, err_e = 0;
+  for (double phase : {0.0, 0.13, 0.37, 0.5, 0.71, 0.93}) {
+    const Collision c = simulate(m, fixed, 1.0, fixed ? 0.0 : 0.3, phase);
+    err_t = std::max(err_t, std::abs(c.duration / ref.duration - 1.0));
+    err_e = std::max(err_e, std::abs(c.restitution / ref.restitution - 1.0));
+  }
+  return {err_t, err_e};
+}
+
+}  // namespace
+
+TEST(SphereKernel, GeometryOnLineOfCentres) {
+  const ContactGeometry g = sphere_sphere({Vec3(0, 0, 0), 0.5}, {Vec3(0.9, 0, 0), 0.6});
+  EXPECT_NEAR(g.delta, 0.2, 1e-15);
+  EXPECT_NEAR((g.n - Vec3::UnitX()).norm(), 0.0, 1e-15);
+  // contact point midway through the overlap: 0.5 - 0.1 from A, 0.6 - 0.1 from B
+  EXPECT_NEAR(g.point.x(), 0.4, 1e-15);
+  const ContactGeometry h = sphere_sphere({Vec3(0.9, 0, 0), 0.6}, {Vec3(0, 0, 0), 0.5});
+  EXPECT_NEAR(h.delta, g.delta, 1e-15);
+  EXPECT_NEAR((h.n + g.n).norm(), 0.0, 1e-15);
+  EXPECT_NEAR((h.point - g.point).norm(), 0.0, 1e-15);
+}
+
+TEST(Collision, SphereSphereMatchesAnalyticAtTcOver50) {
+  for (double e : {0.5, 0.9}) {
+    const auto [et, ee] = worst_error(e, 50, false);
+    EXPECT_LT(et, 1e-3) << "e = " << e;
+    EXPECT_LT(ee, 1e-3) << "e = " << e;
+  }
+}
+
+TEST(Collision, SphereFixedSphereMatchesAnalyticAtTcOver50) {
+  for (double e : {0.5, 0.9}) {
+    const auto [et, ee] = worst_error(e, 50, true);
+    EXPECT_LT(et, 1e-3) << "e = " << e;
+    EXPECT_LT(ee, 1e-3) << "e = " << e;
+  }
+}
+
+TEST(Collision, PaperDampingE01) {
+  // e = 0.1 (the paper's value) is the strongest damping: gamma_n dt / m_eff ~ 0.05 per step at
+  // t_c/50, and a second-order integrator then misses e by a few 1e-3 (measured and documented in
+  // docs/contact-model.md; the half-step-velocity Verlet of most DEM codes misses it by 4-13 %).
+  // Assert the bounds we document and second-order convergence to t_c/100.
+  for (bool fixed : {false, true}) {
+    const auto [et50, ee50] = worst_error(0.1, 50, fixed);
+    const auto [et100, ee100] = worst_error(0.1, 100, fixed);
+    std::printf("e=0.1 %s: tc/50 err t_c %.2e e %.2e; tc/100 err t_c %.2e e %.2e\n",
+                fixed ? "fixed" : "free", et50, ee50, et100, ee100);
+    EXPECT_LT(et50, 2e-3);
+    EXPECT_LT(ee50, 5e-3);
+    EXPECT_GT(ee50 / ee100, 3.0);  // second order: 4 expected
+    EXPECT_GT(et50 / et100, 3.0);
+  }
+}

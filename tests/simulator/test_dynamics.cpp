@@ -1,0 +1,90 @@
+// Many-step dynamics against conservation laws and textbook results.
+#include "insertion.hpp"
+#include "integrator.hpp"
+#include "neighbor.hpp"
+#include "sim_fixtures.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace tumbler;
+using namespace tumbler::testing;
+
+// A sphere launched sliding without spin on a plane (a fixed sphere of radius 1e6) slides while
+// Coulomb friction mu m g decelerates it and spins it up, and rolls from t = 2 v0 / (7 mu g) on,
+// at 5/7 of its launch speed (e.g. Brilliantov & Poeschel, Kinetic Theory of Granular Gases).
+TEST(Rolling, SlidingSphereEndsRollingAtFiveSevenths) {
+  const double e = 0.1, tc = 0.05, mu = 0.5, g = 1.0, v0 = 1.0, big = 1e6;
+  const ContactLaw law = law_from(e, tc, 0.5, mu);
+  Model m = box_model({sphere("ball", 0.5, 1.0), sphere("plane", big, 1.0, true)}, law, tc / 50,
+                      Vec3(-10, -10, -10), Vec3(10, 10, 10), {false, false, false}, Vec3(0, 0, -g), 4.0);
+  const double rest = 1.0 * g / law.kn;  // static overlap under gravity (mass 1, wall: m_eff = m)
+  State s = make_state(m, {{0, Vec3(-1, 0, 0.5 - rest), Vec3(v0, 0, 0)}, {1, Vec3(0, 0, -big)}});
+  Simulation sim(m, s);
+  sim.advance_stage();
+  const double t_roll = 2.0 * v0 / (7.0 * mu * g);
+  double vx_at_half = 0;
+  while (sim.state().time < 3.0) {
+    sim.step();
+    if (vx_at_half == 0 && sim.state().time >= 0.5 * t_roll) vx_at_half = sim.state().v[0].x();
+  }
+  const State& st = sim.state();
+  // sliding phase: v = v0 - mu g t
+  EXPECT_NEAR(vx_at_half, v0 - mu * g * 0.5 * t_roll, 2e-3);
+  EXPECT_NEAR(st.v[0].x() / v0, 5.0 / 7.0, 1e-3);
+  EXPECT_NEAR(st.w[0].y() * 0.5, st.v[0].x(), 1e-3);  // rolling: v = omega r
+  EXPECT_NEAR(st.v[0].z(), 0.0, 1e-5);  // the plane curves: x v / R ~ 2e-6
+}
+
+namespace {
+
+// Kinetic energy plus the elastic energy of every overlapping pair (brute force over all pairs).
+double total_energy(const Model& m, const State& s) {
+  double e = kinetic_energy(m, s);
+  for (int i = 0; i < s.n_bulk; ++i)
+    for (int j = i + 1; j < s.n(); ++j) {
+      const double r = m.species[s.species[i]].radius + m.species[s.species[j]].radius;
+      const double delta = r - min_image(m.domain, s.x[i], s.x[j]).norm();
+      if (delta > 0) e += 0.5 * m.law(s.species[i], s.species[j]).kn * delta * delta;
+    }
+  return e;
+}
+
+Vec3 momentum(const Model& m, const State& s) {
+  Vec3 p = Vec3::Zero();
+  for (int i = 0; i < s.n_bulk; ++i) p += m.species[s.species[i]].mass * s.v[i];
+  return p;
+}
+
+}  // namespace
+
+// e = 1, mu = 0: a periodic box of spheres (two sizes) conserves energy and momentum.
+TEST(ElasticGas, ConservesEnergyAndMomentumOver1e5Steps) {
+  const double tc = 0.05;
+  ContactLaw law = law_from(1.0, tc, 0.5, 0.0);
+  ASSERT_EQ(law.gamma_n, 0.0);
+  Model m = box_model({sphere("small", 0.5, 1.0), sphere("large", 0.7, 2.744)}, law, tc / 50, Vec3(0, 0, 0),
+                      Vec3(8, 8, 8), {true, true, true}, Vec3::Zero(), 100.0);
+  m.schedule.insert_count = {120, 60};
+  m.schedule.insert_speed = 1.0;
+  m.seed = 3;
+  State s;
+  Simulation sim(m, s);
+  sim.advance_stage();
+  const double e0 = total_energy(sim.model(), sim.state());
+  const Vec3 p0 = momentum(sim.model(), sim.state());
+  double worst = 0.0;
+  long collisions_seen = 0;
+  for (int k = 1; k <= 100000; ++k) {
+    sim.step();
+    collisions_seen += sim.counters().contacts_last;
+    if (k % 500 == 0) worst = std::max(worst, std::abs(total_energy(sim.model(), sim.state()) / e0 - 1.0));
+  }
+  const Vec3 p1 = momentum(sim.model(), sim.state());
+  std::printf("elastic gas: worst |E/E0 - 1| = %.2e, contact-steps %ld, |dP| = %.2e\n", worst,
+              collisions_seen, (p1 - p0).norm());
+  EXPECT_GT(collisions_seen, 100000);  // the gas really collides
+  EXPECT_LT(worst, 2e-3);              // Verlet's bounded energy error, O((omega dt)^2)
+  EXPECT_LT((p1 - p0).norm(), 1e-11 * 180);
+}
