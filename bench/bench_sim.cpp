@@ -24,11 +24,13 @@ int main(int argc, char** argv) {
   int threads = 2;
   std::int64_t steps = 20000;
   std::string cache = "build/bench-cache";
+  double skin = -1.0;
   app.add_option("--ar", ar, "spheroid aspect ratio");
   app.add_option("--threads", threads, "OpenMP threads");
   app.add_option("--steps", steps, "steps to time");
   app.add_option("--warmup", warmup, "time units of rotation before timing (when filling)");
   app.add_option("--cache", cache, "folder for the filled-drum checkpoint");
+  app.add_option("--skin", skin, "Verlet skin for the timed steps (default: the scene's)");
   CLI11_PARSE(app, argc, argv);
   omp_set_num_threads(threads);
 
@@ -62,7 +64,9 @@ int main(int argc, char** argv) {
       write_checkpoint(path, scene.model, start);
     }
 
-    Simulation sim(scene.model, start);
+    Model timed = scene.model;
+    if (skin > 0) timed.skin = skin;
+    Simulation sim(timed, start);
     const auto t0 = std::chrono::steady_clock::now();
     double contacts = 0;
     for (std::int64_t k = 0; k < steps; ++k) {

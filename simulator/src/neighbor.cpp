@@ -7,14 +7,32 @@
 
 namespace tumbler {
 
-bool list_needs_rebuild(const Model& model, const State& state) {
+int farthest_fixed(const Model& model, const State& state) {
+  int best = -1;
+  double r2 = -1.0;
+  for (int p = state.n_bulk; p < state.n(); ++p) {
+    const Vec3 r = state.x_ref[p] - model.wall.centre;
+    const double d2 = r.x() * r.x() + r.z() * r.z();
+    if (d2 > r2) r2 = d2, best = p;
+  }
+  return best;
+}
+
+bool list_needs_rebuild(const Model& model, const State& state, int farthest) {
   if (!state.list_valid) return true;
   const double lim2 = 0.25 * model.skin * model.skin;
-  const int n = state.n();
+  // Fixed particles turn rigidly about the y axis: the one farthest from it moved the most.
+  if (farthest >= 0 && min_image(model.domain, state.x_at_build[farthest], state.x[farthest]).squaredNorm() > lim2)
+    return true;
+  const int nb = state.n_bulk;
+  const Domain& d = model.domain;
   int moved = 0;
-#pragma omp parallel for reduction(| : moved) schedule(static) if (n >= kParallelMin)
-  for (int p = 0; p < n; ++p) {
-    if (min_image(model.domain, state.x_at_build[p], state.x[p]).squaredNorm() > lim2) moved = 1;
+#pragma omp parallel for reduction(| : moved) schedule(static) if (nb >= kParallelMin)
+  for (int p = 0; p < nb; ++p) {
+    Vec3 r = state.x[p] - state.x_at_build[p];
+    for (int k = 0; k < 3; ++k)
+      if (d.periodic[k]) r[k] -= (d.hi[k] - d.lo[k]) * std::floor(r[k] / (d.hi[k] - d.lo[k]) + 0.5);
+    moved |= r.squaredNorm() > lim2;
   }
   return moved != 0;
 }
@@ -105,36 +123,33 @@ void build_list(const Model& model, State& state) {
       if (cell_of[p] >= 0) members[fill[cell_of[p]]++] = p;
   }
 
-  // Candidates per bulk particle i (all j > i), in parallel; each thread's output is per-i so the
-  // concatenation is ordered by (i, j) whatever the thread count.
-  std::vector<std::vector<int>> partners(nb);
+  // Candidates per bulk particle i (all j > i), in parallel. Each thread takes one contiguous
+  // range of i and appends to its own list, so the concatenation in thread order is sorted by
+  // (i, j) whatever the thread count.
   const double skin = model.skin;
-#pragma omp parallel for schedule(dynamic, 64) if (nb >= kParallelMin)
-  for (int i = 0; i < nb; ++i) {
-    std::vector<int>& out = partners[i];
+  auto candidates = [&](int i, std::vector<int>& out) {
+    out.clear();
     const Vec3& xi = state.x[i];
     const double ri = model.species[state.species[i]].radius;
-    int c[3];
-    for (int k = 0; k < 3; ++k) c[k] = grid.coord(xi, k);
-    int range[3][2];
+    // The neighbouring cell coordinates along each axis, wrapped once here (integer division in
+    // the cell loop below would cost more than the distance checks).
+    int cells[3][3], count[3];
     for (int k = 0; k < 3; ++k) {
-      range[k][0] = c[k] - 1;
-      range[k][1] = c[k] + 1;
-      if (!grid.periodic[k]) {
-        range[k][0] = std::max(range[k][0], 0);
-        range[k][1] = std::min(range[k][1], grid.dims[k] - 1);
-      } else if (grid.dims[k] < 3) {
-        range[k][0] = 0;
-        range[k][1] = grid.dims[k] - 1;
+      const int c = grid.coord(xi, k), dim = grid.dims[k];
+      count[k] = 0;
+      if (grid.periodic[k] && dim < 3) {
+        for (int q = 0; q < dim; ++q) cells[k][count[k]++] = q;
+      } else {
+        for (int q = c - 1; q <= c + 1; ++q) {
+          if (grid.periodic[k]) cells[k][count[k]++] = (q + dim) % dim;
+          else if (q >= 0 && q < dim) cells[k][count[k]++] = q;
+        }
       }
     }
-    for (int cz = range[2][0]; cz <= range[2][1]; ++cz)
-      for (int cy = range[1][0]; cy <= range[1][1]; ++cy)
-        for (int cx = range[0][0]; cx <= range[0][1]; ++cx) {
-          const int wx = (cx + grid.dims[0]) % grid.dims[0];
-          const int wy = (cy + grid.dims[1]) % grid.dims[1];
-          const int wz = (cz + grid.dims[2]) % grid.dims[2];
-          const int cell_id = grid.index(wx, wy, wz);
+    for (int a = 0; a < count[2]; ++a)
+      for (int b = 0; b < count[1]; ++b)
+        for (int c = 0; c < count[0]; ++c) {
+          const int cell_id = grid.index(cells[0][c], cells[1][b], cells[2][a]);
           for (int m = start[cell_id]; m < start[cell_id + 1]; ++m) {
             const int j = members[m];
             if (j <= i) continue;
@@ -147,20 +162,34 @@ void build_list(const Model& model, State& state) {
       if (min_image(model.domain, xi, state.x[j]).squaredNorm() < cut * cut) out.push_back(j);
     }
     std::sort(out.begin(), out.end());
-    out.erase(std::unique(out.begin(), out.end()), out.end());
-  }
+    out.erase(std::unique(out.begin(), out.end()), out.end());  // tiny periodic axes: images repeat
+  };
 
+  const int n_threads = nb >= kParallelMin ? omp_get_max_threads() : 1;
+  std::vector<std::vector<Pair>> per_thread(n_threads);
+#pragma omp parallel num_threads(n_threads)
+  {
+    const int t = omp_get_thread_num();
+    const int i0 = static_cast<int>(static_cast<long>(nb) * t / n_threads);
+    const int i1 = static_cast<int>(static_cast<long>(nb) * (t + 1) / n_threads);
+    std::vector<Pair>& mine = per_thread[t];
+    mine.reserve(static_cast<std::size_t>(i1 - i0) * 8);
+    std::vector<int> js;
+    for (int i = i0; i < i1; ++i) {
+      candidates(i, js);
+      for (int j : js) {
+        Pair p;
+        p.i = i;
+        p.j = j;
+        mine.push_back(p);
+      }
+    }
+  }
   std::vector<Pair> pairs;
   std::size_t total = 0;
-  for (const auto& v : partners) total += v.size();
+  for (const auto& v : per_thread) total += v.size();
   pairs.reserve(total);
-  for (int i = 0; i < nb; ++i)
-    for (int j : partners[i]) {
-      Pair p;
-      p.i = i;
-      p.j = j;
-      pairs.push_back(p);
-    }
+  for (const auto& v : per_thread) pairs.insert(pairs.end(), v.begin(), v.end());
   carry_history(state.pairs, pairs);
   state.pairs = std::move(pairs);
   state.x_at_build = state.x;

@@ -29,8 +29,11 @@ struct NeighborStats {
   long pairs = 0;  // in the current list
 };
 
+// The fixed particle farthest from the wall's rotation axis (-1 if none): when the wall turns,
+// it moves the most, so it alone stands for all fixed particles in list_needs_rebuild.
+int farthest_fixed(const Model& model, const State& state);
 // True when some particle moved more than skin/2 since the last build (or no list exists).
-bool list_needs_rebuild(const Model& model, const State& state);
+bool list_needs_rebuild(const Model& model, const State& state, int farthest_fixed);
 // Rebuild state.pairs (sorted by (i, j)), carrying history over; records x_at_build.
 void build_list(const Model& model, State& state);
 

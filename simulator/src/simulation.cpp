@@ -22,7 +22,8 @@ Simulation::Simulation(Model model, State state) : model_(std::move(model)), sta
 }
 
 void Simulation::evaluate_forces() {
-  if (list_needs_rebuild(model_, state_)) {
+  if (farthest_fixed_ == -2) farthest_fixed_ = farthest_fixed(model_, state_);
+  if (list_needs_rebuild(model_, state_, farthest_fixed_)) {
     ScopedTimer t(times_, Timer::Neighbor);
     build_list(model_, state_);
     ++counters_.list_builds;
@@ -94,6 +95,7 @@ Stage Simulation::advance_stage() {
     switch (state_.stage) {
       case Stage::Insert:
         insert_particles(model_, state_);
+        farthest_fixed_ = -2;  // ids of fixed particles moved
         state_.stage = s.settle_max_time > 0.0 ? Stage::Settle : Stage::Run;
         state_.stage_start_time = state_.time;
         state_.wall_omega = state_.stage == Stage::Run ? model_.wall.omega : 0.0;

@@ -95,6 +95,7 @@ class Simulation {
   Predicted pred_;
   PairForces pair_forces_;
   PairIncidence incidence_;
+  int farthest_fixed_ = -2;  // -2: not known yet (fixed particles exist only after insertion)
   ParticleForces particle_forces_;
 };
 
