@@ -91,7 +91,8 @@ nlohmann::json summary_json(const Simulation& sim, double wall, int threads, boo
   j["neighbour_list_builds"] = c.list_builds;
   j["contacts_mean"] = c.steps > 0 ? c.contacts_sum / static_cast<double>(c.steps) : 0.0;
   j["contacts_last"] = c.contacts_last;
-  j["max_overlap_over_radius"] = c.max_overlap;
+  j["max_overlap_over_radius"] = c.max_overlap;  // in the stage now current (the run, at the end)
+  if (c.max_overlap_settle >= 0) j["max_overlap_over_radius_settle"] = c.max_overlap_settle;
   if (c.settle_end_time >= 0) {
     j["settle"] = {{"duration", c.settle_end_time},
                    {"ke_per_particle_mgd", c.settle_end_ke},

@@ -24,7 +24,12 @@ std::string fmt(double v) {
   return s;
 }
 
-std::string fmt(const Vec3& v) { return "[" + fmt(v.x()) + ", " + fmt(v.y()) + ", " + fmt(v.z()) + "]"; }
+std::string fmt(const Vec3& v) {
+  // Appended piece by piece: the chained operator+ trips GCC 12's false -Wrestrict warning.
+  std::string s = "[";
+  s.append(fmt(v.x())).append(", ").append(fmt(v.y())).append(", ").append(fmt(v.z())).append("]");
+  return s;
+}
 
 std::string toml_quote(std::string_view s) {
   std::string out = "\"";

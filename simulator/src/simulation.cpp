@@ -113,6 +113,8 @@ Stage Simulation::advance_stage() {
         counters_.settle_end_time = t_stage;
         counters_.settle_end_ke = ke;
         counters_.settle_hit_max = !calm;
+        counters_.max_overlap_settle = counters_.max_overlap;  // falling grains overlap more
+        counters_.max_overlap = 0.0;
         state_.stage = Stage::Run;
         state_.stage_start_time = state_.time;
         state_.wall_omega = model_.wall.omega;

@@ -51,7 +51,8 @@ struct RunCounters {
   std::int64_t list_builds = 0;
   double contacts_sum = 0.0;       // sum over steps of the contact count (for the mean)
   long contacts_last = 0;
-  double max_overlap = 0.0;        // largest overlap / smaller radius seen
+  double max_overlap = 0.0;        // largest overlap / smaller radius seen in the current stage
+  double max_overlap_settle = -1.0;  // ... during insertion and settling (once they ended here)
   double settle_end_time = -1.0;   // when settling ended (if in this process)
   double settle_end_ke = 0.0;      // mean kinetic energy per bulk particle then, in m g d
   bool settle_hit_max = false;

@@ -5,6 +5,8 @@
 #include "checkpoint.hpp"
 #include "h5.hpp"
 
+#include "temp_dir.hpp"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -20,17 +22,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    std::string tmpl = (fs::path(testing::TempDir()) / "tumbler_ckpt_XXXXXX").string();
-    path = mkdtemp(tmpl.data()) ? fs::path(tmpl) : fs::path();
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-  std::string operator/(const std::string& name) const { return (path / name).string(); }
+struct TempDir : testing::TempDir {
+  TempDir() : testing::TempDir("tumbler_ckpt") {}
 };
 
 // Doubles with arbitrary bit patterns, including the ones a text or float round trip would lose.

@@ -10,6 +10,8 @@
 #include "h5.hpp"
 #include "trajectory.hpp"
 
+#include "temp_dir.hpp"
+
 #include <gtest/gtest.h>
 #include <poll.h>
 #include <sys/mman.h>
@@ -31,17 +33,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    std::string tmpl = (fs::path(testing::TempDir()) / "tumbler_traj_XXXXXX").string();
-    path = mkdtemp(tmpl.data()) ? fs::path(tmpl) : fs::path();
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-  std::string operator/(const std::string& name) const { return (path / name).string(); }
+struct TempDir : testing::TempDir {
+  TempDir() : testing::TempDir("tumbler_traj") {}
 };
 
 Model make_model(bool single = false, bool contacts = true) {
