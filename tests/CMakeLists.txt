@@ -7,3 +7,4 @@ tumbler_add_test(test_contact SOURCES simulator/test_contact.cpp LIBS tumbler_si
 tumbler_add_test(test_dynamics SOURCES simulator/test_dynamics.cpp LIBS tumbler_sim)
 tumbler_add_test(test_cli SOURCES simulator/test_cli.cpp LIBS tumbler_sim LABELS integration)
 add_dependencies(test_cli tumbler-sim)
+tumbler_add_test(test_drum SOURCES simulator/test_drum.cpp LIBS tumbler_sim)

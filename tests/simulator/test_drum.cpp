@@ -1,0 +1,98 @@
+// The drum scene end to end in the library: insertion, settling, the kinematic wall.
+#include "insertion.hpp"
+#include "integrator.hpp"
+#include "neighbor.hpp"
+#include "scene.hpp"
+#include "simulation.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <numbers>
+
+using namespace tumbler;
+
+namespace {
+
+// A small drum (R = 6, 80 + 80 spheres) so the tests run in seconds.
+Scene small_drum(const std::string& seed = "5") {
+  return parse_scene(builtin_drum_toml(), "<builtin:drum>",
+                     {{"drum.radius", "6"}, {"drum.n_spheres", "80"}, {"drum.n_spheroids", "80"},
+                      {"drum.rotations", "0.05"}, {"drum.output_rotations", "0.01"}, {"seed", seed}});
+}
+
+}  // namespace
+
+TEST(Drum, InsertionPlacesEveryParticleInsideWithoutOverlap) {
+  const Scene sc = small_drum();
+  State s = sc.initial;
+  insert_particles(sc.model, s);
+  ASSERT_EQ(s.n_bulk, 160);
+  ASSERT_EQ(s.n() - s.n_bulk, 12 * 75);  // round(2 pi 6 / 0.5) = 75 columns, 12 rows
+  int per_species[2] = {0, 0};
+  for (int p = 0; p < s.n_bulk; ++p) {
+    ++per_species[s.species[p]];
+    const double rho = std::hypot(s.x[p].x(), s.x[p].z());
+    EXPECT_LT(rho, 6.0 - 0.25 - 0.5) << p;  // clear of the wall spheres
+    EXPECT_GE(s.x[p].y(), 0.0);
+    EXPECT_LT(s.x[p].y(), 6.0);
+  }
+  EXPECT_EQ(per_species[0], 80);
+  EXPECT_EQ(per_species[1], 80);
+  for (int i = 0; i < s.n_bulk; ++i)  // brute force over all pairs, nearest periodic image
+    for (int j = i + 1; j < s.n(); ++j) {
+      const double r = sc.model.species[s.species[i]].radius + sc.model.species[s.species[j]].radius;
+      ASSERT_GE(min_image(sc.model.domain, s.x[i], s.x[j]).norm(), r) << i << " " << j;
+    }
+}
+
+TEST(Drum, InsertionDependsOnTheSeedOnly) {
+  const Scene a = small_drum("5"), b = small_drum("5"), c = small_drum("6");
+  State sa = a.initial, sb = b.initial, sc = c.initial;
+  insert_particles(a.model, sa);
+  insert_particles(b.model, sb);
+  insert_particles(c.model, sc);
+  for (int p = 0; p < sa.n_bulk; ++p) EXPECT_EQ(sa.x[p], sb.x[p]);
+  EXPECT_NE(sa.x[0], sc.x[0]);
+}
+
+TEST(Drum, SettlesThenTurnsTheWallRigidly) {
+  const Scene sc = small_drum();
+  Simulation sim(sc.model, sc.initial);
+  sim.advance_stage();
+  while (sim.state().stage == Stage::Settle) {
+    sim.step();
+    sim.advance_stage();
+  }
+  ASSERT_EQ(sim.state().stage, Stage::Run);
+  // Settled: calm, and every grain in the lower half, inside the drum.
+  EXPECT_LT(sim.ke_per_particle_mgd(), sc.model.schedule.settle_ke);
+  EXPECT_FALSE(sim.counters().settle_hit_max);
+  for (int p = 0; p < sim.state().n_bulk; ++p) {
+    EXPECT_LT(std::hypot(sim.state().x[p].x(), sim.state().x[p].z()), 6.0 - 0.25);
+    EXPECT_LT(sim.state().x[p].z(), 0.0);
+  }
+  // Run for a while; the wall must sit exactly at R_y(omega t) x_ref with rigid-body velocity.
+  const double t0 = sim.state().time, omega = sc.model.wall.omega;
+  EXPECT_NEAR(omega, std::sqrt(0.01 / 6.0), 1e-15);
+  for (int k = 0; k < 3000; ++k) sim.step();
+  const State& s = sim.state();
+  const double theta = omega * (s.time - t0);
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(theta, Vec3::UnitY()).toRotationMatrix();
+  double worst_x = 0, worst_v = 0;
+  for (int p = s.n_bulk; p < s.n(); ++p) {
+    const Vec3 expect = R * s.x_ref[p];
+    worst_x = std::max(worst_x, (s.x[p] - expect).norm());
+    worst_v = std::max(worst_v, (s.v[p] - omega * Vec3::UnitY().cross(expect)).norm());
+    EXPECT_NEAR(s.v[p].norm(), omega * 6.0, 1e-12);
+    EXPECT_EQ(s.w[p], Vec3(0, omega, 0));
+  }
+  EXPECT_LT(worst_x, 1e-12);
+  EXPECT_LT(worst_v, 1e-12);
+  // The bed is carried up on the side the bottom of the wall moves to (-x for omega > 0):
+  // its centre of mass has moved to x < 0.
+  double xc = 0;
+  for (int p = 0; p < s.n_bulk; ++p) xc += s.x[p].x();
+  EXPECT_LT(xc / s.n_bulk, -0.1);
+}
