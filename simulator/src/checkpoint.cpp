@@ -170,7 +170,6 @@ const Field kFields[] = {
     member<&State::wall_angle>("wall_angle"),
     member<&State::wall_omega>("wall_omega"),
     member<&State::frames_written>("frames_written"),
-    member<&State::next_frame_time>("next_frame_time"),
     member<&State::rng_state>("rng_state"),
 };
 

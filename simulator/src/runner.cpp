@@ -148,7 +148,8 @@ int run(const Model& model, State state, const RunOptions& opts) {
       open_trajectory();
       if (traj) {
         ScopedTimer t(sim.times(), Timer::Output);
-        traj->write_frame(sim.model(), sim.state(), sim.contacts());
+        traj->write_frame(sim.model(), sim.state(),
+                          model.output.contacts ? sim.contacts() : std::vector<ContactRecord>{});
       }
       sim.mark_frame_written();
       continue;  // several frames may be due at once only if interval < dt; each is written

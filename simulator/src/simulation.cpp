@@ -14,12 +14,7 @@ double StageTimes::total() const {
   return t;
 }
 
-Simulation::Simulation(Model model, State state) : model_(std::move(model)), state_(std::move(state)) {
-  if (state_.stage != Stage::Insert) {  // resumed: rebuild the scratch arrays for this state
-    pred_.v.assign(state_.n(), Vec3::Zero());
-    pred_.w.assign(state_.n(), Vec3::Zero());
-  }
-}
+Simulation::Simulation(Model model, State state) : model_(std::move(model)), state_(std::move(state)) {}
 
 void Simulation::evaluate_forces() {
   if (farthest_fixed_ == -2) farthest_fixed_ = farthest_fixed(model_, state_);
@@ -151,11 +146,7 @@ bool Simulation::frame_due() const {
   return run_step >= std::llround(t_frame / model_.dt);
 }
 
-void Simulation::mark_frame_written() {
-  ++state_.frames_written;
-  state_.next_frame_time =
-      model_.output.start + static_cast<double>(state_.frames_written) * model_.output.interval;
-}
+void Simulation::mark_frame_written() { ++state_.frames_written; }
 
 std::vector<ContactRecord> Simulation::contacts() const {
   std::vector<ContactRecord> out;

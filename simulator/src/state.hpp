@@ -55,7 +55,6 @@ struct State {
 
   // output bookkeeping
   std::int64_t frames_written = 0;
-  double next_frame_time = 0.0;    // run-stage time of the next frame
 
   // random generator state (std::mt19937_64 serialised), used by insertion
   std::string rng_state;

@@ -80,7 +80,6 @@ State make_state(int n_bulk, int n_fixed, int n_pairs, std::uint64_t seed) {
   s.wall_angle = -random_double();
   s.wall_omega = special(1);
   s.frames_written = 77;
-  s.next_frame_time = random_double();
   std::mt19937_64 gen(seed + 1);
   gen.discard(1000);
   std::ostringstream os;
@@ -134,14 +133,13 @@ void expect_identical(const State& a, const State& b) {
   expect_bits(a.wall_angle, b.wall_angle, "wall_angle");
   expect_bits(a.wall_omega, b.wall_omega, "wall_omega");
   EXPECT_EQ(a.frames_written, b.frames_written);
-  expect_bits(a.next_frame_time, b.next_frame_time, "next_frame_time");
   EXPECT_EQ(a.rng_state, b.rng_state);
 }
 
 TEST(Checkpoint, StateFieldsAreKnown) {
   // If this fails, State gained (or lost) a field: add it to kFields in checkpoint.cpp and to
   // expect_identical / make_state here, then update the size below.
-  EXPECT_EQ(sizeof(State), 376u);  // x86-64, libstdc++
+  EXPECT_EQ(sizeof(State), 368u);  // x86-64, libstdc++
 }
 
 TEST(Checkpoint, RoundTripsEveryFieldBitForBit) {

@@ -1,0 +1,87 @@
+// Torque-free rotation of a symmetric top against its analytic solution (e.g. Landau & Lifshitz,
+// Mechanics §33): the symmetry axis e3 precesses about the fixed angular momentum L at
+// Omega_p = |L| / I_perp, keeping a fixed angle with L; energy and L are conserved.
+#include "rigid_body.hpp"
+#include "shape_inertia_fixture.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+using namespace tumbler;
+
+namespace {
+
+struct TopResult {
+  double precession_error;  // |measured angle - Omega_p T| / (Omega_p T)
+  double nutation;          // largest change of the angle between e_sym and L (rad)
+  double energy_drift;      // largest |E/E0 - 1|
+  double momentum_drift;    // largest |L - L0| / |L0| (world frame)
+};
+
+// A prolate spheroid (AR = 2.5 of the paper): symmetry axis = body x.
+TopResult spin_top(double dt, long steps) {
+  const double ar = 2.5, m = 1.0;
+  const double a = std::pow(ar, 2.0 / 3.0) / 2.0, b = std::pow(ar, -1.0 / 3.0) / 2.0;
+  const Vec3 inertia = tumbler::testing::spheroid_inertia(m, a, b);  // (I_sym, I_perp, I_perp)
+  // Spin mostly about the symmetry axis, tilted by 0.4 rad: L not along a principal axis.
+  Quat q(Eigen::AngleAxisd(0.4, Vec3::UnitY()));
+  const Vec3 w_body(3.0, 0.7, 0.0);
+  Vec3 L = q * Vec3(inertia.x() * w_body.x(), inertia.y() * w_body.y(), inertia.z() * w_body.z());
+  const Vec3 L0 = L;
+  const double E0 = rotational_energy(q, inertia, L);
+  const Vec3 l_hat = L0.normalized();
+  const double omega_p = L0.norm() / inertia.y();
+
+  auto axis = [&] { return (q * Vec3::UnitX()).eval(); };
+  // Angle of the symmetry axis around L, unwrapped, in a frame (u, v) perpendicular to L.
+  const Vec3 u = (axis() - axis().dot(l_hat) * l_hat).normalized(), v = l_hat.cross(u);
+  const double cone0 = std::acos(axis().dot(l_hat));
+  double phase = 0, last = 0, nutation = 0, e_drift = 0, l_drift = 0;
+  for (long k = 0; k < steps; ++k) {
+    rotation_step(q, L, inertia, Vec3::Zero(), dt);
+    const Vec3 e = axis();
+    const double ang = std::atan2(e.dot(v), e.dot(u));
+    double d = ang - last;
+    if (d > std::numbers::pi) d -= 2 * std::numbers::pi;
+    if (d < -std::numbers::pi) d += 2 * std::numbers::pi;
+    phase += d;
+    last = ang;
+    nutation = std::max(nutation, std::abs(std::acos(std::clamp(e.dot(l_hat), -1.0, 1.0)) - cone0));
+    e_drift = std::max(e_drift, std::abs(rotational_energy(q, inertia, L) / E0 - 1.0));
+    l_drift = std::max(l_drift, (L - L0).norm() / L0.norm());
+  }
+  const double expect = omega_p * dt * static_cast<double>(steps);
+  return {std::abs(phase - expect) / expect, nutation, e_drift, l_drift};
+}
+
+}  // namespace
+
+TEST(RigidBody, SymmetricTopPrecessesAtAnalyticRate) {
+  const TopResult r = spin_top(1e-3, 100000);
+  std::printf("top, dt = 1e-3, 1e5 steps: precession error %.2e, nutation %.2e rad, |dE/E| %.2e, |dL/L| %.2e\n",
+              r.precession_error, r.nutation, r.energy_drift, r.momentum_drift);
+  EXPECT_LT(r.precession_error, 1e-6);
+  EXPECT_LT(r.nutation, 1e-6);       // the cone angle stays fixed
+  EXPECT_LT(r.energy_drift, 1e-6);   // bounded, no drift (symplectic splitting)
+  EXPECT_LT(r.momentum_drift, 1e-12);  // torque free: L is untouched up to round-off
+}
+
+TEST(RigidBody, PrecessionErrorIsSecondOrderInDt) {
+  const TopResult coarse = spin_top(4e-3, 25000), fine = spin_top(2e-3, 50000);
+  EXPECT_GT(coarse.precession_error / fine.precession_error, 3.0);
+  EXPECT_LT(coarse.precession_error / fine.precession_error, 5.0);
+}
+
+TEST(RigidBody, TorqueChangesAngularMomentumByItsImpulse) {
+  const Vec3 inertia(0.1, 0.2, 0.3);
+  Quat q = Quat::Identity();
+  Vec3 L = Vec3::Zero();
+  const Vec3 T(0.0, 0.0, 2.0);
+  for (int k = 0; k < 1000; ++k) rotation_step(q, L, inertia, T, 1e-3);
+  EXPECT_NEAR((L - Vec3(0, 0, 2.0)).norm(), 0.0, 1e-12);
+  // spun up about its body z axis from rest: turned by (1/2) (T/I) t^2
+  const double angle = 2.0 * std::atan2(q.z(), q.w());
+  EXPECT_NEAR(angle, 0.5 * (2.0 / 0.3) * 1.0, 1e-5);
+}
