@@ -99,6 +99,8 @@ struct Model {
   Vec3 gravity = Vec3(0.0, 0.0, -1.0);
   double dt = 1e-3;
   double skin = 0.1;                   // Verlet-list skin, length units
+  double max_overlap = 0.3;            // an overlap beyond this fraction of the smaller radius stops
+                                       // the run as numerically unstable
   WallMotion wall;
   Schedule schedule;
   OutputSpec output;

@@ -98,6 +98,7 @@ nlohmann::json summary_json(const Simulation& sim, double wall, int threads, boo
                    {"ke_per_particle_mgd", c.settle_end_ke},
                    {"reached_max_time", c.settle_hit_max}};
   }
+  if (!sim.failure().empty()) j["failure"] = sim.failure();
   j["dt"] = sim.model().dt;
   j["seed"] = sim.model().seed;
   return j;
@@ -174,6 +175,19 @@ int run(const Model& model, State state, const RunOptions& opts) {
     }
     const Stage before = sim.state().stage;
     sim.step();
+    if (!sim.failure().empty()) {
+      // Keep the last good checkpoint; save the broken state beside it for inspection.
+      const std::string failed = (fs::path(opts.out_dir) / "failed.h5").string();
+      write_checkpoint(failed, sim.model(), sim.state());
+      const std::string last_good = fs::exists(ckpt_path) ? "The last good checkpoint is " + ckpt_path
+                                                          : "No checkpoint had been written yet";
+      std::fprintf(stderr, "tumbler-sim: stopped at step %lld (t = %.6g): %s. %s; the state after the "
+                           "failing step is in %s\n",
+                   static_cast<long long>(sim.state().step), sim.state().time, sim.failure().c_str(),
+                   last_good.c_str(), failed.c_str());
+      code = kExitFailure;
+      break;
+    }
     if (sim.advance_stage() != before && sim.state().stage == Stage::Run) checkpoint();
     if (!opts.quiet && seconds_since(last_progress) >= model.output.progress_interval_wall) {
       const double rate = static_cast<double>(sim.counters().steps - steps_at_progress) /

@@ -55,7 +55,7 @@ const std::vector<SectionSchema>& schema() {
       {"contact", Form::Table, Scope::Both,
        {"restitution", "collision_time", "friction", "wall_friction", "tangential_stiffness",
         "tangential_damping", "reference_mass"}},
-      {"time", Form::Table, Scope::Both, {"dt", "skin"}},
+      {"time", Form::Table, Scope::Both, {"dt", "skin", "max_overlap"}},
       {"gravity", Form::Table, Scope::Both, {"g"}},
       {"output", Form::Table, Scope::Both,
        {"interval", "contacts", "precision", "checkpoint_interval", "progress_interval"}},
@@ -298,7 +298,7 @@ struct Common {
   std::int64_t seed = 1;
   double e = 0.1, tc = 0.05, mu = 0.5, mu_w = 0.5, kt_ratio = 2.0 / 7.0, gt_ratio = 2.0 / 7.0;
   double ref_mass = 1.0;
-  double dt = 1e-3, skin = 0.1;
+  double dt = 1e-3, skin = 0.1, max_overlap = 0.3;
   Vec3 g = Vec3(0.0, 0.0, -1.0);
   double interval = 0.01;
   bool contacts = true;
@@ -325,6 +325,7 @@ void read_time_output(const Reader& time, const Reader& out, Common& c) {
   c.dt = time.real("dt", c.tc / 50,
                    Range{0.0, dt_max, true, false, {}, "collision_time/5 = " + fmt(dt_max)});
   c.skin = time.real("skin", 0.1, positive());
+  c.max_overlap = time.real("max_overlap", 0.3, Range{0.0, 1.0, true, false, {}, {}});
   c.interval = out.real("interval", 0.01, Range{c.dt, kInf, false, false, "dt = " + fmt(c.dt), {}});
   c.contacts = out.boolean("contacts", true);
   c.precision = out.text("precision", "double", {"double", "single"});
@@ -363,6 +364,7 @@ void write_common(const Common& c, Writer& w) {
   w.section("time");
   w.key("dt", c.dt);
   w.key("skin", c.skin);
+  w.key("max_overlap", c.max_overlap);
   w.section("gravity");
   w.key("g", c.g);
   w.section("output");
@@ -703,6 +705,7 @@ Scene parse_scene(const std::string& toml_text, const std::string& origin, const
 
   m.dt = c.dt;
   m.skin = c.skin;
+  m.max_overlap = c.max_overlap;
   m.laws = make_laws(c, m.species);
   m.output.interval = c.interval;
   m.output.contacts = c.contacts;

@@ -5,6 +5,7 @@
 #include "neighbor.hpp"
 
 #include <cmath>
+#include <cstdio>
 
 namespace tumbler {
 
@@ -38,6 +39,14 @@ void Simulation::evaluate_forces() {
   }
   counters_.contacts_last = fc.contacts;
   counters_.max_overlap = std::max(counters_.max_overlap, fc.max_overlap);
+  if (fc.max_overlap > model_.max_overlap && failure_.empty()) {
+    char buf[256];
+    std::snprintf(buf, sizeof buf,
+                  "an overlap of %.3g of the smaller radius, beyond time.max_overlap = %.3g: the contacts "
+                  "are too soft for the impact speeds, or dt too large",
+                  fc.max_overlap, model_.max_overlap);
+    failure_ = buf;
+  }
 }
 
 // Forces at the initial state, so the first half-kick has accelerations to use.
@@ -64,6 +73,10 @@ void Simulation::step() {
   }
   ++state_.step;
   state_.time = static_cast<double>(state_.step) * model_.dt;
+  // NaN or inf anywhere in the bulk shows in its kinetic energy; checking every 100 steps costs
+  // little and catches a blow-up within 100 steps.
+  if (state_.step % 100 == 0 && failure_.empty() && !std::isfinite(kinetic_energy(model_, state_)))
+    failure_ = "the kinetic energy is not finite (NaN or inf in velocities): numerically unstable";
   ++counters_.steps;
   counters_.contacts_sum += static_cast<double>(counters_.contacts_last);
 }

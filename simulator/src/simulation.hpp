@@ -82,6 +82,9 @@ class Simulation {
   double run_time() const;
   // Whether the step just taken is an output step, and the contacts of the current state.
   bool frame_due() const;
+  // Empty while the run is sound; otherwise what went wrong (an overlap beyond
+  // model.max_overlap, or a non-finite kinetic energy), found after the step that caused it.
+  const std::string& failure() const { return failure_; }
   std::vector<ContactRecord> contacts() const;
   void mark_frame_written();
 
@@ -96,7 +99,8 @@ class Simulation {
   Predicted pred_;
   PairForces pair_forces_;
   PairIncidence incidence_;
-  int farthest_fixed_ = -2;  // -2: not known yet (fixed particles exist only after insertion)
+  int farthest_fixed_ = -2;
+  std::string failure_;  // -2: not known yet (fixed particles exist only after insertion)
   ParticleForces particle_forces_;
 };
 

@@ -241,3 +241,21 @@ TEST(Cli, BadInputExitsWithClearMessage) {
   EXPECT_NE(slurp(d / "log3").find("contact.restitution"), std::string::npos) << slurp(d / "log3");
   EXPECT_NE(slurp(d / "log3").find("allowed"), std::string::npos) << slurp(d / "log3");
 }
+
+TEST(Cli, UnstableRunStopsWithMessageAndKeepsFailedState) {
+  const fs::path d = temp_dir("unstable");
+  const fs::path scene = write_scene(d,
+      "kind = \"box\"\n[gravity]\ng = [0.0, 0.0, 0.0]\n"
+      "[box]\nlo = [-5.0, -5.0, -5.0]\nhi = [5.0, 5.0, 5.0]\nend_time = 1.0\n"
+      "[[species]]\nname = \"s\"\nradius = 0.5\n"
+      "[[particles]]\nspecies = \"s\"\nposition = [-0.6, 0.0, 0.0]\nvelocity = [30.0, 0.0, 0.0]\n"
+      "[[particles]]\nspecies = \"s\"\nposition = [0.6, 0.0, 0.0]\nvelocity = [-30.0, 0.0, 0.0]\n");
+  EXPECT_EQ(run_sim({"-s", scene.string(), "-o", (d / "out").string(), "-q"}, d / "log"), 4);
+  const std::string log = slurp(d / "log");
+  EXPECT_NE(log.find("time.max_overlap"), std::string::npos) << log;
+  EXPECT_TRUE(fs::exists(d / "out" / "failed.h5"));
+  EXPECT_NE(slurp(d / "out" / "summary.json").find("\"failure\""), std::string::npos);
+  // with the guard widened the same scene runs to the end
+  EXPECT_EQ(run_sim({"-s", scene.string(), "-o", (d / "out2").string(), "-q", "--set", "time.max_overlap=1"},
+                    d / "log2"), 0) << slurp(d / "log2");
+}

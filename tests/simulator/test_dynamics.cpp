@@ -88,3 +88,23 @@ TEST(ElasticGas, ConservesEnergyAndMomentumOver1e5Steps) {
   EXPECT_LT(worst, 2e-3);              // Verlet's bounded energy error, O((omega dt)^2)
   EXPECT_LT((p1 - p0).norm(), 1e-11 * 180);
 }
+
+// An impact far beyond what the contact stiffness can hold (delta_max = v sqrt(m_eff / k_n) ~ 0.77 r
+// at v = 30 per sphere) trips the overlap guard instead of letting the spheres pass through.
+TEST(Stability, OverlapBeyondTheBoundStopsTheRun) {
+  const double tc = 0.05;
+  Model m = box_model({sphere("a", 0.5, 1.0)}, law_from(0.5, tc, 0.5, 0.5), tc / 50, Vec3(-5, -5, -5),
+                      Vec3(5, 5, 5), {false, false, false}, Vec3::Zero(), 1.0);
+  ASSERT_DOUBLE_EQ(m.max_overlap, 0.3);
+  State s = make_state(m, {{0, Vec3(-0.6, 0, 0), Vec3(30, 0, 0)}, {0, Vec3(0.6, 0, 0), Vec3(-30, 0, 0)}});
+  Simulation sim(m, s);
+  sim.advance_stage();
+  for (int k = 0; k < 200 && sim.failure().empty(); ++k) sim.step();
+  EXPECT_NE(sim.failure().find("max_overlap"), std::string::npos) << sim.failure();
+  // a gentle collision does not trip it
+  State calm = make_state(m, {{0, Vec3(-0.6, 0, 0), Vec3(1, 0, 0)}, {0, Vec3(0.6, 0, 0), Vec3(-1, 0, 0)}});
+  Simulation ok(m, calm);
+  ok.advance_stage();
+  for (int k = 0; k < 200; ++k) ok.step();
+  EXPECT_TRUE(ok.failure().empty()) << ok.failure();
+}
