@@ -81,6 +81,7 @@ void expect_same_model(const Model& a, const Model& b) {
   EXPECT_EQ(a.gravity, b.gravity);
   EXPECT_EQ(a.dt, b.dt);
   EXPECT_EQ(a.skin, b.skin);
+  EXPECT_EQ(a.max_overlap, b.max_overlap);
   EXPECT_EQ(a.wall.centre, b.wall.centre);
   EXPECT_EQ(a.wall.omega, b.wall.omega);
   EXPECT_EQ(a.schedule.insert_count, b.schedule.insert_count);
@@ -299,8 +300,10 @@ TEST(Overrides, ChangeValues) {
                                {"output.precision", "single"},  // a bare word is a string
                                {"gravity.g", "[0, 0, -2]"},
                                {"drum.n_spheres", "10"},
-                               {"time.dt", "0.002"}});
+                               {"time.dt", "0.002"},
+                               {"time.max_overlap", "0.25"}});
   const Model& m = s.model;
+  EXPECT_EQ(m.max_overlap, 0.25);
   EXPECT_NEAR(m.wall.omega, std::sqrt(0.04 * 2.0 / 15.0), 1e-15);
   EXPECT_EQ(m.seed, 7u);
   EXPECT_NEAR(m.law(0, 0).kn, 0.5 * (kPi * kPi + std::log(0.5) * std::log(0.5)) / 0.0025, 1e-9);
@@ -348,7 +351,8 @@ TEST(Resolved, RoundTripWithOverridesIsExact) {
                                {"contact.collision_time", "0.03"},
                                {"contact.friction", "0.3"},
                                {"drum.radius", "12.3"},
-                               {"drum.particle_density", "1.1"}});
+                               {"drum.particle_density", "1.1"},
+                               {"time.max_overlap", "0.123456789"}});
   expect_round_trip(s);
   // Derived defaults are written out: dt = t_c/50, wall_friction = friction, reference mass.
   const Model again = parse_scene(s.model.resolved_toml, "r.toml").model;
@@ -512,6 +516,7 @@ TEST(BadInput, OutOfRangeEverywhere) {
       {"[contact]\nreference_mass = 0", "contact.reference_mass"},
       {"[time]\ndt = 0.02", "time.dt"},
       {"[time]\nskin = 0", "time.skin"},
+      {"[time]\nmax_overlap = 1.5", "time.max_overlap"},
       {"[output]\ninterval = 0", "output.interval"},
       {"[output]\nprecision = \"half\"", "output.precision"},
       {"[output]\ncheckpoint_interval = 0", "output.checkpoint_interval"},
