@@ -39,12 +39,15 @@ void Simulation::evaluate_forces() {
   }
   counters_.contacts_last = fc.contacts;
   counters_.max_overlap = std::max(counters_.max_overlap, fc.max_overlap);
-  if (fc.max_overlap > model_.max_overlap && failure_.empty()) {
+  // While the drum fills, grains falling from the top overlap more (about v_fall sqrt(m/k_n)); only
+  // passing through each other (overlap = the radius) counts as a failure then.
+  const double bound = state_.stage == Stage::Run ? model_.max_overlap : std::max(model_.max_overlap, 1.0);
+  if (fc.max_overlap > bound && failure_.empty()) {
     char buf[256];
     std::snprintf(buf, sizeof buf,
-                  "an overlap of %.3g of the smaller radius, beyond time.max_overlap = %.3g: the contacts "
-                  "are too soft for the impact speeds, or dt too large",
-                  fc.max_overlap, model_.max_overlap);
+                  "an overlap of %.3g of the smaller radius, beyond %s = %.3g: the contacts are too soft "
+                  "for the impact speeds, or dt too large",
+                  fc.max_overlap, state_.stage == Stage::Run ? "time.max_overlap" : "1 while filling", bound);
     failure_ = buf;
   }
 }

@@ -83,7 +83,8 @@ class Simulation {
   // Whether the step just taken is an output step, and the contacts of the current state.
   bool frame_due() const;
   // Empty while the run is sound; otherwise what went wrong (an overlap beyond
-  // model.max_overlap, or a non-finite kinetic energy), found after the step that caused it.
+  // model.max_overlap in the run stage, 1 while filling, or a non-finite kinetic energy), found
+  // after the step that caused it.
   const std::string& failure() const { return failure_; }
   std::vector<ContactRecord> contacts() const;
   void mark_frame_written();
