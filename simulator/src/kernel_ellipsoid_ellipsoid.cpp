@@ -1,0 +1,256 @@
+// Ellipsoid-ellipsoid kernel: midway point (Podlozhnyuk, Pirker & Kloss 2017) by damped Newton,
+// with the bounded one-dimensional form as the fallback.
+//
+// Everything is computed relative to c_A (so large coordinates lose nothing), with
+// F_K(x) = (x - c_K)^T M_K (x - c_K) - 1 and g_K = 2 M_K (x - c_K). Unknowns (x, lambda), residual
+//   r = (g_A + lambda g_B, F_A - F_B),  J = [[2 M_A + 2 lambda M_B, g_B], [(g_A - g_B)^T, 0]],
+// merit phi = L^2 |r_1|^2 + r_2^2 (L: the larger bounding radius, so both parts are dimensionless).
+// A Newton step is halved until phi decreases and lambda stays > 0 (at most 30 halvings: else a
+// stall). Converged when the full step is below 1e-8 of L (and of lambda): with quadratic
+// convergence the error left after taking it is ~1e-16, so the step is taken without another
+// evaluation. Cap: 40 iterations.
+//
+// Fallback: x(t) = ((1 - t) M_A + t M_B)^-1 t M_B (c_B - c_A) minimises (1 - t) F_A + t F_B; along
+// it F_A rises and F_B falls (standard for such a parametric minimum), so G(t) = F_A - F_B is
+// monotone with G(0) = -1 - F_B(c_A) < 0 and G(1) > 0 for distinct centres: bisection with a
+// false-position step (Illinois) on [0, 1] cannot fail. Then lambda = t / (1 - t) and one polishing
+// pass of Newton (undamped steps accepted only while phi decreases).
+#include "kernel_ellipsoid_ellipsoid.hpp"
+
+#include <Eigen/LU>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace tumbler {
+namespace {
+
+using Mat3 = Eigen::Matrix3d;
+
+constexpr int kMaxNewton = 40;
+constexpr int kMaxHalvings = 30;
+constexpr int kMaxRoot = 200;  // never approached: the bracket halves at least every 4th step
+constexpr double kStepTol = 1e-8;
+constexpr double kEps = std::numeric_limits<double>::epsilon();
+
+struct Pair {
+  Mat3 ma, mb;  // M_A, M_B (world frame)
+  Vec3 cb;      // c_B - c_A
+  double len;   // length scale L
+};
+
+struct Eval {
+  Vec3 ga, gb, r1;
+  double fa, fb, phi;
+};
+
+Eval evaluate(const Pair& P, const Vec3& x, double lam) {
+  Eval e;
+  const Vec3 db = x - P.cb;
+  const Vec3 ma_x = P.ma * x, mb_d = P.mb * db;
+  e.fa = x.dot(ma_x) - 1.0;
+  e.fb = db.dot(mb_d) - 1.0;
+  e.ga = 2.0 * ma_x;
+  e.gb = 2.0 * mb_d;
+  e.r1 = e.ga + lam * e.gb;
+  const double r2 = e.fa - e.fb;
+  e.phi = P.len * P.len * e.r1.squaredNorm() + r2 * r2;
+  return e;
+}
+
+// Newton step (dx, dlam) at (x, lam) with evaluation e; false if the Jacobian is singular.
+bool newton_step(const Pair& P, const Eval& e, double lam, Vec3& dx, double& dlam) {
+  Eigen::Matrix4d J;
+  J.topLeftCorner<3, 3>() = 2.0 * (P.ma + lam * P.mb);
+  J.topRightCorner<3, 1>() = e.gb;
+  J.bottomLeftCorner<1, 3>() = (e.ga - e.gb).transpose();
+  J(3, 3) = 0.0;
+  Eigen::Vector4d rhs;
+  rhs << -e.r1, -(e.fa - e.fb);
+  const Eigen::PartialPivLU<Eigen::Matrix4d> lu(J);
+  const Eigen::Vector4d s = lu.solve(rhs);
+  if (!s.allFinite()) return false;
+  dx = s.head<3>();
+  dlam = s[3];
+  return true;
+}
+
+// Least-squares multiplier for a point: lambda minimising |g_A + lambda g_B|; `fallback` if <= 0.
+double multiplier_at(const Pair& P, const Vec3& x, double fallback) {
+  const Eval e = evaluate(P, x, 0.0);
+  const double gb2 = e.gb.squaredNorm();
+  const double lam = gb2 > 0.0 ? -e.ga.dot(e.gb) / gb2 : 0.0;
+  return (std::isfinite(lam) && lam > 0.0) ? lam : fallback;
+}
+
+enum class NewtonResult { Converged, Stalled };
+
+// Damped Newton from (x, lam); `iters` counts iterations; `polish`: undamped, few iterations.
+NewtonResult newton(const Pair& P, Vec3& x, double& lam, int& iters, bool polish) {
+  Eval e = evaluate(P, x, lam);
+  const int cap = polish ? 4 : kMaxNewton;
+  for (int it = 0; it < cap; ++it) {
+    ++iters;
+    Vec3 dx;
+    double dlam;
+    if (!newton_step(P, e, lam, dx, dlam)) return NewtonResult::Stalled;
+    if (dx.norm() <= kStepTol * P.len && std::abs(dlam) <= kStepTol * lam) {
+      x += dx;
+      lam += dlam;
+      return lam > 0.0 ? NewtonResult::Converged : NewtonResult::Stalled;
+    }
+    double alpha = 1.0;
+    bool accepted = false;
+    for (int h = 0; h <= (polish ? 0 : kMaxHalvings); ++h, alpha *= 0.5) {
+      const double lt = lam + alpha * dlam;
+      if (!(lt > 0.0)) continue;
+      const Vec3 xt = x + alpha * dx;
+      const Eval et = evaluate(P, xt, lt);
+      if (et.phi < e.phi) {
+        x = xt, lam = lt, e = et;
+        accepted = true;
+        break;
+      }
+    }
+    if (!accepted) return NewtonResult::Stalled;
+  }
+  return NewtonResult::Stalled;
+}
+
+// Point on the curve x(t) and G(t) = F_A - F_B there.
+double curve(const Pair& P, double t, Vec3& x) {
+  const Mat3 m = (1.0 - t) * P.ma + t * P.mb;
+  x = m.inverse() * (t * (P.mb * P.cb));
+  const Vec3 db = x - P.cb;
+  return x.dot(P.ma * x) - db.dot(P.mb * db);
+}
+
+// Bracketed root of the monotone G on [0, 1] (Illinois false position, bisection as guard).
+double fallback_root(const Pair& P, Vec3& x, int& iters) {
+  double lo = 0.0, hi = 1.0;
+  double glo = curve(P, lo, x), ghi = curve(P, hi, x);
+  int side = 0;
+  double t = 0.5;
+  // Stops when the bracket is a few ulps wide (or stops shrinking): the polish does the rest.
+  for (int it = 0; it < kMaxRoot && hi - lo > 4.0 * kEps * hi; ++it) {
+    ++iters;
+    t = (glo < 0.0 && ghi > 0.0) ? (lo * ghi - hi * glo) / (ghi - glo) : 0.5 * (lo + hi);
+    if (!(t > lo && t < hi) || it % 4 == 3) t = 0.5 * (lo + hi);  // guarantees the bracket shrinks
+    const double g = curve(P, t, x);
+    if (g == 0.0) break;
+    if (g < 0.0) {
+      lo = t, glo = g;
+      if (side == -1) ghi *= 0.5;
+      side = -1;
+    } else {
+      hi = t, ghi = g;
+      if (side == 1) glo *= 0.5;
+      side = 1;
+    }
+  }
+  curve(P, t, x);
+  return t;
+}
+
+Mat3 shape_matrix(const Eigen::Matrix3d& rot, const ShapeDesc& s, double power) {
+  const Vec3 d(std::pow(s.a, power), std::pow(s.b, power), std::pow(s.c, power));
+  return rot * d.asDiagonal() * rot.transpose();
+}
+
+// delta, n, p from the midway point x (relative to c_A).
+ContactGeometry geometry_at(const Pair& P, const Vec3& x, const Vec3& ca, const Mat3& inv_a,
+                            const Mat3& inv_b) {
+  ContactGeometry g;
+  const Vec3 ga = P.ma * x;
+  const double gn = ga.norm();
+  g.n = gn > 0.0 ? Vec3(ga / gn) : Vec3::UnitZ();
+  const Vec3 ua = inv_a * g.n, ub = inv_b * g.n;  // M^-1 n
+  const double ha = std::sqrt(g.n.dot(ua)), hb = std::sqrt(g.n.dot(ub));
+  g.delta = ha + hb - P.cb.dot(g.n);
+  const Vec3 sa = ua / ha, sb = P.cb - ub / hb;
+  g.point = ca + 0.5 * (sa + sb);
+  return g;
+}
+
+}  // namespace
+
+EllipsoidPairContact ellipsoid_ellipsoid(const ShapeDesc& ea, const Pose& pa, const ShapeDesc& eb,
+                                         const Pose& pb, const Vec3* warm_start_point,
+                                         EllipsoidPairStats* stats) {
+  require_ellipsoid(ea);
+  require_ellipsoid(eb);
+  const Mat3 ra = pa.q.toRotationMatrix(), rb = pb.q.toRotationMatrix();
+  Pair P{shape_matrix(ra, ea, -2.0), shape_matrix(rb, eb, -2.0), pb.x - pa.x,
+         std::max(ea.bounding_radius(), eb.bounding_radius())};
+  const Mat3 inv_a = shape_matrix(ra, ea, 2.0), inv_b = shape_matrix(rb, eb, 2.0);
+  EllipsoidPairContact out;
+  if (P.cb.squaredNorm() == 0.0) {  // coincident centres: every direction is as good
+    out.midway = pa.x;
+    out.f = -1.0;
+    out.g = geometry_at(P, Vec3::Zero(), pa.x, inv_a, inv_b);
+    if (stats) stats->add(out);
+    return out;
+  }
+  const double rva = std::cbrt(ea.a * ea.b * ea.c), rvb = std::cbrt(eb.a * eb.b * eb.c);
+  Vec3 x = warm_start_point ? Vec3(*warm_start_point - pa.x) : Vec3(P.cb * (rva / (rva + rvb)));
+  double lam = multiplier_at(P, x, rvb / rva);
+  NewtonResult res = NewtonResult::Stalled;
+  if (x.allFinite()) res = newton(P, x, lam, out.iterations, false);
+  if (res != NewtonResult::Converged || !x.allFinite()) {
+    out.used_fallback = true;
+    const double t = fallback_root(P, x, out.iterations);
+    lam = t < 1.0 ? t / (1.0 - t) : 1e300;
+    Vec3 xp = x;
+    double lp = lam;
+    if (newton(P, xp, lp, out.iterations, true) == NewtonResult::Converged && xp.allFinite()) {
+      x = xp, lam = lp;
+    }
+    const double g = curve(P, t, xp);  // residual of the root find, as a sanity check
+    out.ok = std::isfinite(g) && x.allFinite();
+  }
+  const Eval e = evaluate(P, x, lam);
+  out.midway = pa.x + x;
+  out.lambda = lam;
+  out.f = 0.5 * (e.fa + e.fb);
+  out.g = geometry_at(P, x, pa.x, inv_a, inv_b);
+  if (!(std::isfinite(out.g.delta) && out.g.n.allFinite() && out.g.point.allFinite())) {
+    out.ok = false;
+    out.g = ContactGeometry{};
+    out.g.point = 0.5 * (pa.x + pb.x);
+  }
+  if (stats) stats->add(out);
+  return out;
+}
+
+bool ellipsoids_may_touch(const ShapeDesc& ea, const Pose& pa, const ShapeDesc& eb,
+                          const Pose& pb, double margin) {
+  const Vec3 d = pb.x - pa.x;
+  const double slack = 1e-12 * (ea.bounding_radius() + eb.bounding_radius() + d.norm());
+  const double reach = ea.bounding_radius() + eb.bounding_radius() + margin + slack;
+  if (d.squaredNorm() > reach * reach) return false;
+  // Oriented boxes (Gottschalk et al. 1996): R = R_A^T R_B, t = R_A^T d, in A's frame.
+  const Mat3 ra = pa.q.toRotationMatrix(), rb = pb.q.toRotationMatrix();
+  const Mat3 R = ra.transpose() * rb;
+  const Mat3 A = R.cwiseAbs().array() + 1e-12;  // guards near-parallel edges
+  const Vec3 t = ra.transpose() * d;
+  const Vec3 ha(ea.a, ea.b, ea.c), hb(eb.a, eb.b, eb.c);
+  const double m = margin + slack;
+  for (int i = 0; i < 3; ++i) {
+    if (std::abs(t[i]) > ha[i] + A.row(i).dot(hb) + m) return false;
+    if (std::abs(t.dot(R.col(i))) > A.col(i).dot(ha) + hb[i] + m) return false;
+  }
+  for (int i = 0; i < 3; ++i) {
+    const int i1 = (i + 1) % 3, i2 = (i + 2) % 3;
+    for (int j = 0; j < 3; ++j) {
+      const int j1 = (j + 1) % 3, j2 = (j + 2) % 3;
+      const double ra_ = ha[i1] * A(i2, j) + ha[i2] * A(i1, j);
+      const double rb_ = hb[j1] * A(i, j2) + hb[j2] * A(i, j1);
+      const double proj = std::abs(t[i2] * R(i1, j) - t[i1] * R(i2, j));
+      if (proj > ra_ + rb_ + m) return false;  // axis u_i x v_j, |axis| <= 1: margin conservative
+    }
+  }
+  return true;
+}
+
+}  // namespace tumbler

@@ -1,0 +1,74 @@
+// Ellipsoid-ellipsoid pair kernel (design.md §3, docs/contact-geometry.md).
+//
+// Midway point (Podlozhnyuk, Pirker & Kloss, Comput. Part. Mech. 4, 2017, 101-118): with the shape
+// functions F_K(x) = (x - c_K)^T M_K (x - c_K) - 1, M_K = R_K D_K^-2 R_K^T, the midway point x and
+// the multiplier lambda = mu^2 > 0 solve
+//   grad F_A(x) + lambda grad F_B(x) = 0,   F_A(x) = F_B(x).
+// There the level sets of F_A and F_B through x touch with opposite normals; F_A(x) = F_B(x) < 0
+// exactly when the bodies overlap. From x we take
+//   n = grad F_A(x) / |grad F_A(x)|                      (out of A, towards B),
+//   delta = h_A(n) + h_B(-n) - (c_B - c_A) . n           (h_K: support function of body K about c_K),
+//   p = (s_A(n) + s_B(-n)) / 2                            (s_K: support point of K in that direction),
+// i.e. delta is the overlap of the two bodies' projections on n (the distance between their
+// tangent planes with normal n, > 0 in contact: the plane through x with normal n separates the
+// level sets, so delta < 0 when F(x) > 0 and delta > 0 when F(x) < 0) and p is midway between the
+// two deepest points along n. For two spheres this is exactly sphere_sphere's delta, n and p.
+//
+// Solver: damped Newton on the 4x4 system in (x, lambda) with a backtracking line search on the
+// squared residual, from the warm-start point if given, else from the midway point of the
+// volume-equivalent spheres. If Newton stalls, leaves lambda > 0 or hits its cap, the fallback is
+// the bounded one-dimensional form: on the curve x(t) = argmin (1 - t) F_A + t F_B, t in [0, 1]
+// (a 3x3 linear solve), G(t) = F_A - F_B rises monotonically from G(0) < 0 to G(1) > 0, so a
+// bracketed root find cannot fail; a final Newton step polishes the result.
+#pragma once
+
+#include "contact.hpp"
+#include "model.hpp"
+#include "shape.hpp"
+
+#include <cstdint>
+
+namespace tumbler {
+
+struct EllipsoidPairContact {
+  ContactGeometry g;            // delta, n (A -> B), p
+  Vec3 midway = Vec3::Zero();   // the midway point x (pass back as the next warm start)
+  double lambda = 1.0;          // the multiplier mu^2
+  double f = 0.0;               // F_A(x) = F_B(x) (< 0: overlap)
+  int iterations = 0;           // Newton iterations (+ fallback root-finder iterations)
+  bool used_fallback = false;
+  bool ok = true;               // false: not converged (g is then the best available estimate)
+};
+
+// Running totals over many calls (optional).
+struct EllipsoidPairStats {
+  std::uint64_t calls = 0;
+  std::uint64_t iterations = 0;
+  std::uint64_t fallbacks = 0;
+  std::uint64_t failures = 0;
+  int max_iterations = 0;
+  void add(const EllipsoidPairContact& c) {
+    ++calls;
+    iterations += static_cast<std::uint64_t>(c.iterations);
+    fallbacks += c.used_fallback ? 1u : 0u;
+    failures += c.ok ? 0u : 1u;
+    if (c.iterations > max_iterations) max_iterations = c.iterations;
+  }
+  double mean_iterations() const {
+    return calls ? static_cast<double>(iterations) / static_cast<double>(calls) : 0.0;
+  }
+};
+
+// Throws std::invalid_argument only for a shape that is not an ellipsoid. Finite output for all
+// finite poses with unit quaternions.
+EllipsoidPairContact ellipsoid_ellipsoid(const ShapeDesc& ea, const Pose& pa, const ShapeDesc& eb,
+                                         const Pose& pb, const Vec3* warm_start_point = nullptr,
+                                         EllipsoidPairStats* stats = nullptr);
+
+// Broad phase: bounding spheres, then the separating-axis test of the oriented bounding boxes
+// (15 axes), with `margin` added to every test. False only if the two bodies are certainly more
+// than `margin` apart; in particular never false for a pair in contact (delta >= 0).
+bool ellipsoids_may_touch(const ShapeDesc& ea, const Pose& pa, const ShapeDesc& eb,
+                          const Pose& pb, double margin = 0.0);
+
+}  // namespace tumbler

@@ -1,0 +1,404 @@
+// Ellipsoid-ellipsoid kernel against an independent long-double reference.
+//
+// Reference (shares no code with the kernel): the midway point is found on the one-parameter curve
+// x(t) = argmin (1 - t) F_A + t F_B, t in [0, 1], by pure bisection on the sign of F_A - F_B (which
+// rises monotonically along it), in long double, each point by the adjugate 3x3 inverse, until the
+// bracket cannot shrink further; the kernel instead runs Newton on the 4x4 system in double. From
+// the reference midway point the normal, the support functions and support points are computed in
+// long double from the body-frame semi-axes. The sign of the overlap is checked independently too:
+// F_A = F_B < 0 at the reference point (a point inside both bodies) or > 0 (then the plane through
+// it with normal n separates them).
+//
+// Compared in the world frame: delta and p relative to the larger bounding radius L, n absolutely,
+// to 1e-9, with zero failures allowed, and the sign of delta always.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <iomanip>
+#include <numbers>
+#include <random>
+#include <vector>
+
+#include "contact.hpp"
+#include "kernel_ellipsoid_ellipsoid.hpp"
+#include "shape.hpp"
+
+using namespace tumbler;
+
+namespace {
+
+using LD = long double;
+using V3L = std::array<LD, 3>;
+using M3L = std::array<std::array<LD, 3>, 3>;
+
+constexpr double kAspectRatios[] = {0.1, 0.2, 0.5, 0.8, 1.25, 2.0, 2.5, 4.0};
+constexpr int kPosesPerAspectRatio = 100000;
+constexpr double kTol = 1e-9;
+
+// ---- long-double reference ------------------------------------------------------------------
+
+M3L rotation_ld(const Eigen::Quaterniond& qd) {
+  LD w = qd.w(), x = qd.x(), y = qd.y(), z = qd.z();
+  const LD n = std::sqrt(w * w + x * x + y * y + z * z);
+  w /= n, x /= n, y /= n, z /= n;
+  return M3L{{{1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)},
+              {2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)},
+              {2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)}}};
+}
+
+struct BodyL {
+  M3L rot;  // body -> world
+  V3L axes;
+  V3L c;
+  M3L m;  // R diag(axes^-2) R^T
+  BodyL(const ShapeDesc& s, const Pose& p) : rot(rotation_ld(p.q)), axes{s.a, s.b, s.c} {
+    for (int i = 0; i < 3; ++i) c[i] = p.x[i];
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) {
+        m[i][j] = 0;
+        for (int k = 0; k < 3; ++k) m[i][j] += rot[i][k] * rot[j][k] / (axes[k] * axes[k]);
+      }
+  }
+  LD f(const V3L& x) const {  // shape function at a world point
+    V3L d{x[0] - c[0], x[1] - c[1], x[2] - c[2]};
+    LD s = 0;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) s += d[i] * m[i][j] * d[j];
+    return s - 1;
+  }
+  // Support function h(u) = |D R^T u| about c, and the support point.
+  LD support(const V3L& u, V3L& point) const {
+    V3L b{}, w{};
+    LD h2 = 0;
+    for (int k = 0; k < 3; ++k) {
+      for (int i = 0; i < 3; ++i) b[k] += rot[i][k] * u[i];
+      h2 += axes[k] * axes[k] * b[k] * b[k];
+    }
+    const LD h = std::sqrt(h2);
+    for (int k = 0; k < 3; ++k) w[k] = axes[k] * axes[k] * b[k] / h;
+    for (int i = 0; i < 3; ++i) point[i] = c[i] + rot[i][0] * w[0] + rot[i][1] * w[1] + rot[i][2] * w[2];
+    return h;
+  }
+};
+
+V3L solve3(const M3L& a, const V3L& b) {  // adjugate / determinant
+  const LD c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1], c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2],
+           c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0];
+  const LD det = a[0][0] * c00 + a[0][1] * c01 + a[0][2] * c02;
+  const M3L inv{{{c00, a[0][2] * a[2][1] - a[0][1] * a[2][2], a[0][1] * a[1][2] - a[0][2] * a[1][1]},
+                 {c01, a[0][0] * a[2][2] - a[0][2] * a[2][0], a[0][2] * a[1][0] - a[0][0] * a[1][2]},
+                 {c02, a[0][1] * a[2][0] - a[0][0] * a[2][1], a[0][0] * a[1][1] - a[0][1] * a[1][0]}}};
+  V3L x{};
+  for (int i = 0; i < 3; ++i) x[i] = (inv[i][0] * b[0] + inv[i][1] * b[1] + inv[i][2] * b[2]) / det;
+  return x;
+}
+
+struct RefResult {
+  LD delta, f;
+  V3L n, p, x;
+};
+
+RefResult reference(const BodyL& A, const BodyL& B) {
+  const auto point = [&](LD t) {
+    M3L m;
+    V3L rhs{};
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) {
+        m[i][j] = (1 - t) * A.m[i][j] + t * B.m[i][j];
+        rhs[i] += (1 - t) * A.m[i][j] * A.c[j] + t * B.m[i][j] * B.c[j];
+      }
+    return solve3(m, rhs);
+  };
+  LD lo = 0, hi = 1;
+  for (int it = 0; it < 20000; ++it) {
+    const LD mid = (lo + hi) / 2;
+    if (!(mid > lo && mid < hi)) break;
+    const V3L x = point(mid);
+    (A.f(x) < B.f(x) ? lo : hi) = mid;
+  }
+  RefResult r;
+  r.x = point((lo + hi) / 2);
+  r.f = (A.f(r.x) + B.f(r.x)) / 2;
+  V3L g{};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) g[i] += A.m[i][j] * (r.x[j] - A.c[j]);
+  const LD gn = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+  for (int i = 0; i < 3; ++i) r.n[i] = g[i] / gn;
+  V3L sa, sb;
+  const V3L mn{-r.n[0], -r.n[1], -r.n[2]};
+  const LD ha = A.support(r.n, sa), hb = B.support(mn, sb);
+  LD proj = 0;
+  for (int i = 0; i < 3; ++i) proj += (B.c[i] - A.c[i]) * r.n[i];
+  r.delta = ha + hb - proj;
+  for (int i = 0; i < 3; ++i) r.p[i] = (sa[i] + sb[i]) / 2;
+  return r;
+}
+
+// ---- random poses ---------------------------------------------------------------------------
+
+Eigen::Quaterniond random_rotation(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double u1 = u(rng), u2 = 2 * std::numbers::pi * u(rng), u3 = 2 * std::numbers::pi * u(rng);
+  return Eigen::Quaterniond(std::sqrt(u1) * std::cos(u3), std::sqrt(1 - u1) * std::sin(u2),
+                            std::sqrt(1 - u1) * std::cos(u2), std::sqrt(u1) * std::sin(u3));
+}
+
+double support_d(const ShapeDesc& s, const Pose& p, const Vec3& u) {
+  const Vec3 b = p.q.toRotationMatrix().transpose() * u;
+  return Vec3(s.a * b[0], s.b * b[1], s.c * b[2]).norm();
+}
+
+// B placed along a random direction u so that the projections on u overlap by a target in
+// [-0.5, 0.5] of the smallest semi-axis (85 %), or its centre uniformly within the bounding
+// radius of A's centre (15 %, deep).
+struct Case {
+  Pose pa, pb;
+};
+Case random_case(const ShapeDesc& ea, const ShapeDesc& eb, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::normal_distribution<double> gauss;
+  Case c;
+  c.pa.x = Vec3(6 * u(rng) - 3, 6 * u(rng) - 3, 6 * u(rng) - 3);
+  c.pa.q = random_rotation(rng);
+  c.pb.q = random_rotation(rng);
+  const Vec3 dir = Vec3(gauss(rng), gauss(rng), gauss(rng)).normalized();
+  if (u(rng) < 0.15) {
+    c.pb.x = c.pa.x + dir * ea.bounding_radius() * std::cbrt(u(rng));
+  } else {
+    const double smin = std::min({ea.a, ea.b, ea.c, eb.a, eb.b, eb.c});
+    const double target = (u(rng) - 0.5) * smin;
+    c.pb.x = c.pa.x + dir * (support_d(ea, c.pa, dir) + support_d(eb, c.pb, dir) - target);
+  }
+  return c;
+}
+
+struct Errors {
+  double delta = 0, n = 0, p = 0;
+  bool sign_ok = true, ref_ok = true;
+};
+
+Errors compare(const ShapeDesc& ea, const ShapeDesc& eb, const Case& c,
+               const EllipsoidPairContact& k) {
+  const BodyL A(ea, c.pa), B(eb, c.pb);
+  const RefResult r = reference(A, B);
+  Errors e;
+  const LD L = std::max(ea.bounding_radius(), eb.bounding_radius());
+  e.delta = double(std::fabs(r.delta - LD(k.g.delta)) / L);
+  for (int i = 0; i < 3; ++i) {
+    e.n = std::max(e.n, double(std::fabs(r.n[i] - LD(k.g.n[i]))));
+    e.p = std::max(e.p, double(std::fabs(r.p[i] - LD(k.g.point[i])) / L));
+  }
+  // Independent sign: the reference point is inside both (f < 0) or the reference delta (the
+  // separation of the supporting planes) agrees with f's sign.
+  e.ref_ok = (r.f < 0) == (r.delta > 0);
+  e.sign_ok = (k.g.delta > 0) == (r.delta > 0);
+  return e;
+}
+
+// ---- tests ----------------------------------------------------------------------------------
+
+TEST(KernelEllipsoidEllipsoid, MatchesReference) {
+  std::mt19937_64 rng(20261213);
+  EllipsoidPairStats all;
+  for (const double ar : kAspectRatios) {
+    const ShapeDesc e = spheroid_from_aspect_ratio(ar);
+    EllipsoidPairStats stats;
+    Errors worst;
+    int failures = 0, sign_failures = 0, ref_failures = 0, contacts = 0, broad_failures = 0;
+    int swap_failures = 0;
+    double swap_worst = 0;
+    for (int i = 0; i < kPosesPerAspectRatio; ++i) {
+      const Case c = random_case(e, e, rng);
+      const EllipsoidPairContact k = ellipsoid_ellipsoid(e, c.pa, e, c.pb, nullptr, &stats);
+      ASSERT_TRUE(std::isfinite(k.g.delta) && k.g.n.allFinite() && k.g.point.allFinite());
+      const Errors err = compare(e, e, c, k);
+      if (!err.ref_ok) ++ref_failures;
+      if (!err.sign_ok) ++sign_failures;
+      worst.delta = std::max(worst.delta, err.delta);
+      worst.n = std::max(worst.n, err.n);
+      worst.p = std::max(worst.p, err.p);
+      if (err.delta > kTol || err.n > kTol || err.p > kTol) {
+        if (++failures <= 5)
+          ADD_FAILURE() << std::setprecision(17) << "AR " << ar << " case " << i << ": delta "
+                        << err.delta << " n " << err.n << " p " << err.p << " kernel delta "
+                        << k.g.delta << " fallback " << k.used_fallback;
+      }
+      const EllipsoidPairContact s = ellipsoid_ellipsoid(e, c.pb, e, c.pa);
+      const double sw = std::max({std::abs(s.g.delta - k.g.delta), (s.g.n + k.g.n).cwiseAbs().maxCoeff(),
+                                  (s.g.point - k.g.point).cwiseAbs().maxCoeff()}) / e.bounding_radius();
+      swap_worst = std::max(swap_worst, sw);
+      if (sw > kTol) ++swap_failures;
+      if (k.g.delta > 0) {
+        ++contacts;
+        if (!ellipsoids_may_touch(e, c.pa, e, c.pb)) ++broad_failures;
+      }
+    }
+    std::printf(
+        "AR %5.2f: %d poses (%d in contact), worst error delta %.2e n %.2e p %.2e, swap %.2e; "
+        "iterations mean %.2f max %d, fallbacks %llu, failures %llu\n",
+        ar, kPosesPerAspectRatio, contacts, worst.delta, worst.n, worst.p, swap_worst,
+        stats.mean_iterations(), stats.max_iterations,
+        static_cast<unsigned long long>(stats.fallbacks),
+        static_cast<unsigned long long>(stats.failures));
+    EXPECT_EQ(failures, 0) << "AR " << ar;
+    EXPECT_EQ(sign_failures, 0) << "AR " << ar;
+    EXPECT_EQ(ref_failures, 0) << "AR " << ar;
+    EXPECT_EQ(swap_failures, 0) << "AR " << ar;
+    EXPECT_EQ(broad_failures, 0) << "AR " << ar;
+    EXPECT_EQ(stats.failures, 0u) << "AR " << ar;
+  }
+}
+
+TEST(KernelEllipsoidEllipsoid, MixedAndTriaxialMatchReference) {
+  std::mt19937_64 rng(77);
+  const std::vector<std::pair<ShapeDesc, ShapeDesc>> pairs = {
+      {spheroid_from_aspect_ratio(0.1), spheroid_from_aspect_ratio(4)},
+      {spheroid_from_aspect_ratio(4), spheroid_from_aspect_ratio(1)},
+      {ShapeDesc{1.0, 0.6, 0.2}, ShapeDesc{0.3, 0.5, 0.1}}};
+  EllipsoidPairStats stats;
+  Errors worst;
+  int failures = 0;
+  for (const auto& [ea, eb] : pairs) {
+    for (int i = 0; i < 5000; ++i) {
+      const Case c = random_case(ea, eb, rng);
+      const EllipsoidPairContact k = ellipsoid_ellipsoid(ea, c.pa, eb, c.pb, nullptr, &stats);
+      const Errors err = compare(ea, eb, c, k);
+      worst.delta = std::max(worst.delta, err.delta);
+      worst.n = std::max(worst.n, err.n);
+      worst.p = std::max(worst.p, err.p);
+      if (!err.sign_ok || !err.ref_ok || err.delta > kTol || err.n > kTol || err.p > kTol)
+        ++failures;
+    }
+  }
+  std::printf("mixed/triaxial: worst delta %.2e n %.2e p %.2e; iterations mean %.2f max %d, "
+              "fallbacks %llu, failures %llu\n",
+              worst.delta, worst.n, worst.p, stats.mean_iterations(), stats.max_iterations,
+              static_cast<unsigned long long>(stats.fallbacks),
+              static_cast<unsigned long long>(stats.failures));
+  EXPECT_EQ(failures, 0);
+  EXPECT_EQ(stats.failures, 0u);
+}
+
+TEST(KernelEllipsoidEllipsoid, ReducesToSphereSphere) {
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  double worst = 0;
+  for (int i = 0; i < 20000; ++i) {
+    const double ra = 0.2 + u(rng), rb = 0.2 + u(rng);
+    Pose pa{Vec3(6 * u(rng) - 3, 6 * u(rng) - 3, 6 * u(rng) - 3), random_rotation(rng)};
+    const Vec3 dir = Vec3(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5).normalized();
+    Pose pb{pa.x + dir * (ra + rb) * (1.6 * u(rng) + 0.01), random_rotation(rng)};
+    const EllipsoidPairContact k =
+        ellipsoid_ellipsoid(ShapeDesc{ra, ra, ra}, pa, ShapeDesc{rb, rb, rb}, pb);
+    const ContactGeometry ref = sphere_sphere(Body{pa.x, ra}, Body{pb.x, rb});
+    worst = std::max({worst, std::abs(k.g.delta - ref.delta), (k.g.n - ref.n).cwiseAbs().maxCoeff(),
+                      (k.g.point - ref.point).cwiseAbs().maxCoeff()});
+  }
+  std::printf("sphere limit: worst difference from sphere_sphere %.2e\n", worst);
+  EXPECT_LE(worst, 1e-14);
+}
+
+TEST(KernelEllipsoidEllipsoid, WarmStartSavesIterations) {
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> gauss;
+  for (const double ar : {0.1, 0.5, 2.0, 4.0}) {
+    const ShapeDesc e = spheroid_from_aspect_ratio(ar);
+    EllipsoidPairStats cold, warm;
+    double worst = 0;
+    for (int i = 0; i < 5000; ++i) {
+      Case c = random_case(e, e, rng);
+      const EllipsoidPairContact prev = ellipsoid_ellipsoid(e, c.pa, e, c.pb);
+      // One time step later: B moved by ~1e-3 of its size and turned by ~1e-3 rad.
+      c.pb.x += 1e-3 * Vec3(gauss(rng), gauss(rng), gauss(rng));
+      c.pb.q = (c.pb.q * Eigen::Quaterniond(1.0, 5e-4 * gauss(rng), 5e-4 * gauss(rng),
+                                            5e-4 * gauss(rng)))
+                   .normalized();
+      const EllipsoidPairContact kc = ellipsoid_ellipsoid(e, c.pa, e, c.pb, nullptr, &cold);
+      const EllipsoidPairContact kw = ellipsoid_ellipsoid(e, c.pa, e, c.pb, &prev.midway, &warm);
+      worst = std::max({worst, std::abs(kc.g.delta - kw.g.delta),
+                        (kc.g.n - kw.g.n).cwiseAbs().maxCoeff()});
+    }
+    std::printf("AR %.1f warm start: iterations mean %.2f (cold %.2f), max %d (cold %d), "
+                "fallbacks %llu (cold %llu), cold/warm difference %.1e\n",
+                ar, warm.mean_iterations(), cold.mean_iterations(), warm.max_iterations,
+                cold.max_iterations, static_cast<unsigned long long>(warm.fallbacks),
+                static_cast<unsigned long long>(cold.fallbacks), worst);
+    EXPECT_LT(warm.mean_iterations(), cold.mean_iterations());
+    EXPECT_EQ(warm.failures + cold.failures, 0u);
+    EXPECT_LE(worst, 1e-10);
+  }
+}
+
+TEST(KernelEllipsoidEllipsoid, FallbackAndDegenerateInputs) {
+  const ShapeDesc e = spheroid_from_aspect_ratio(4);
+  Pose pa, pb;
+  pb.x = Vec3(0.3, 0.2, 0.0);
+  pb.q = Eigen::Quaterniond(Eigen::AngleAxisd(1.0, Vec3::UnitZ()));
+  const EllipsoidPairContact ref = ellipsoid_ellipsoid(e, pa, e, pb);
+  // A warm start far outside (or at A's centre) must still give the same contact.
+  int fallbacks = 0;
+  for (const Vec3& w : {Vec3(1e3, -1e3, 7.0), Vec3(0, 0, 0), Vec3(0.3, 0.2, 0.0), Vec3(NAN, 0, 0)}) {
+    const EllipsoidPairContact k = ellipsoid_ellipsoid(e, pa, e, pb, &w);
+    EXPECT_TRUE(k.ok);
+    fallbacks += k.used_fallback;
+    EXPECT_NEAR(k.g.delta, ref.g.delta, 1e-12);
+    EXPECT_LE((k.g.n - ref.g.n).norm(), 1e-12);
+  }
+  EXPECT_GE(fallbacks, 1);  // at least the NaN warm start goes straight to the fallback
+  // Coincident centres: finite, positive overlap.
+  const EllipsoidPairContact k = ellipsoid_ellipsoid(e, pa, e, pa);
+  EXPECT_TRUE(k.ok && std::isfinite(k.g.delta) && k.g.delta > 0);
+  // Very far apart: finite, negative.
+  pb.x = Vec3(1e6, 3, -2);
+  const EllipsoidPairContact far = ellipsoid_ellipsoid(e, pa, e, pb);
+  EXPECT_TRUE(far.ok && std::isfinite(far.g.delta) && far.g.delta < 0);
+  ShapeDesc box{0.5, 0.5, 0.5, 4.0, 4.0};
+  EXPECT_THROW(ellipsoid_ellipsoid(box, pa, e, pb), std::invalid_argument);
+}
+
+TEST(KernelEllipsoidEllipsoid, BroadPhasePrunesFarPairs) {
+  const ShapeDesc e = spheroid_from_aspect_ratio(4);  // a = 1.26, b = 0.315
+  Pose pa, pb;
+  pb.x = Vec3(0, 2.6, 0);
+  EXPECT_FALSE(ellipsoids_may_touch(e, pa, e, pb));  // beyond the bounding spheres
+  pb.x = Vec3(0, 1.0, 0);
+  EXPECT_FALSE(ellipsoids_may_touch(e, pa, e, pb));  // parallel needles side by side: boxes apart
+  EXPECT_TRUE(ellipsoids_may_touch(e, pa, e, pb, 0.5));
+  pb.x = Vec3(0, 0.6, 0);
+  EXPECT_TRUE(ellipsoids_may_touch(e, pa, e, pb));
+  pb.x = Vec3(1.5, 1.5, 0);  // crossed needles: boxes apart only along an edge-edge axis
+  pb.q = Eigen::Quaterniond(Eigen::AngleAxisd(std::numbers::pi / 2, Vec3::UnitY()));
+  EXPECT_FALSE(ellipsoids_may_touch(e, pa, e, pb));
+}
+
+// Not a pass/fail check: prints the CPU time per call (meaningful in an optimised build).
+TEST(KernelEllipsoidEllipsoid, ReportsTimePerCall) {
+  std::mt19937_64 rng(5);
+  for (const double ar : {0.1, 2.0}) {
+    const ShapeDesc e = spheroid_from_aspect_ratio(ar);
+    std::vector<Case> cases;
+    std::vector<Vec3> warm;
+    for (int i = 0; i < 2048; ++i) {
+      cases.push_back(random_case(e, e, rng));
+      warm.push_back(ellipsoid_ellipsoid(e, cases.back().pa, e, cases.back().pb).midway);
+    }
+    constexpr int kRepeats = 50;
+    double sink = 0;
+    for (int mode = 0; mode < 2; ++mode) {
+      const std::clock_t t0 = std::clock();
+      for (int k = 0; k < kRepeats; ++k)
+        for (size_t i = 0; i < cases.size(); ++i)
+          sink += ellipsoid_ellipsoid(e, cases[i].pa, e, cases[i].pb, mode ? &warm[i] : nullptr)
+                      .g.delta;
+      const double ns = 1e9 * static_cast<double>(std::clock() - t0) / CLOCKS_PER_SEC;
+      std::printf("AR %.1f: %.1f ns per ellipsoid_ellipsoid call, %s (checksum %.3f)\n", ar,
+                  ns / (kRepeats * cases.size()), mode ? "warm (converged point)" : "cold", sink);
+    }
+  }
+}
+
+}  // namespace
