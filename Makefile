@@ -6,6 +6,7 @@
 #   make test-all                       every test, the slow physics checks too
 #   make test-sanitize                  the tests under AddressSanitizer + UBSan
 #   make bench-sim AR=1                 simulator benchmark on the paper drum
+#   make bench-kernels                  time per call of the spheroid pair kernels
 #   make build                          just build (Release)
 
 AR ?= 1
@@ -14,7 +15,7 @@ JOBS ?= 2
 BUILD ?= build
 RESULTS ?= results
 
-.PHONY: all deps configure build test test-all test-sanitize pipeline bench-sim clean
+.PHONY: all deps configure build test test-all test-sanitize pipeline bench-sim bench-kernels clean
 
 all: build
 
@@ -49,6 +50,9 @@ pipeline: build
 
 bench-sim: build
 	$(BUILD)/bench/bench-sim --ar $(AR) --threads $(JOBS)
+
+bench-kernels: build
+	$(BUILD)/bench/bench-kernels
 
 clean:
 	rm -rf $(BUILD) build-sanitize

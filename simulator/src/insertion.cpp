@@ -1,6 +1,7 @@
 #include "insertion.hpp"
 
 #include "neighbor.hpp"
+#include "random.hpp"
 
 #include <cmath>
 #include <numbers>
@@ -11,30 +12,20 @@ namespace tumbler {
 
 namespace {
 
-// Uniform double in [0, 1) from the raw 64-bit output (std::uniform_real_distribution is not
-// specified bit for bit across standard libraries).
-double uniform(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
-
-Vec3 random_direction(std::mt19937_64& rng) {
-  const double z = 2.0 * uniform(rng) - 1.0, phi = 2.0 * std::numbers::pi * uniform(rng);
-  const double s = std::sqrt(std::max(0.0, 1.0 - z * z));
-  return {s * std::cos(phi), s * std::sin(phi), z};
-}
-
 Vec3 random_position(const Model& m, double r, std::mt19937_64& rng) {
   const Domain& d = m.domain;
   Vec3 x;
   for (int k = 0; k < 3; ++k) {
     const double lo = d.periodic[k] ? d.lo[k] : d.lo[k] + r;
     const double hi = d.periodic[k] ? d.hi[k] : d.hi[k] - r;
-    x[k] = lo + (hi - lo) * uniform(rng);
+    x[k] = lo + (hi - lo) * uniform01(rng);
   }
   if (m.drum_radius > 0.0) {  // uniform over the disc in x-z, clear of the wall spheres
     double wall_r = 0.0;
     for (const Species& s : m.species)
       if (s.fixed) wall_r = std::max(wall_r, s.radius);
     const double rmax = m.drum_radius - wall_r - r - 0.01;
-    const double rho = rmax * std::sqrt(uniform(rng)), phi = 2.0 * std::numbers::pi * uniform(rng);
+    const double rho = rmax * std::sqrt(uniform01(rng)), phi = 2.0 * std::numbers::pi * uniform01(rng);
     x.x() = m.wall.centre.x() + rho * std::cos(phi);
     x.z() = m.wall.centre.z() + rho * std::sin(phi);
   }

@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "contact.hpp"
+#include "random.hpp"
 #include "kernel_ellipsoid_ellipsoid.hpp"
 #include "shape.hpp"
 
@@ -139,13 +140,6 @@ RefResult reference(const BodyL& A, const BodyL& B) {
 }
 
 // ---- random poses ---------------------------------------------------------------------------
-
-Eigen::Quaterniond random_rotation(std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  const double u1 = u(rng), u2 = 2 * std::numbers::pi * u(rng), u3 = 2 * std::numbers::pi * u(rng);
-  return Eigen::Quaterniond(std::sqrt(u1) * std::cos(u3), std::sqrt(1 - u1) * std::sin(u2),
-                            std::sqrt(1 - u1) * std::cos(u2), std::sqrt(u1) * std::sin(u3));
-}
 
 double support_d(const ShapeDesc& s, const Pose& p, const Vec3& u) {
   const Vec3 b = p.q.toRotationMatrix().transpose() * u;
@@ -373,32 +367,6 @@ TEST(KernelEllipsoidEllipsoid, BroadPhasePrunesFarPairs) {
   pb.x = Vec3(1.5, 1.5, 0);  // crossed needles: boxes apart only along an edge-edge axis
   pb.q = Eigen::Quaterniond(Eigen::AngleAxisd(std::numbers::pi / 2, Vec3::UnitY()));
   EXPECT_FALSE(ellipsoids_may_touch(e, pa, e, pb));
-}
-
-// Not a pass/fail check: prints the CPU time per call (meaningful in an optimised build).
-TEST(KernelEllipsoidEllipsoid, ReportsTimePerCall) {
-  std::mt19937_64 rng(5);
-  for (const double ar : {0.1, 2.0}) {
-    const ShapeDesc e = spheroid_from_aspect_ratio(ar);
-    std::vector<Case> cases;
-    std::vector<Vec3> warm;
-    for (int i = 0; i < 2048; ++i) {
-      cases.push_back(random_case(e, e, rng));
-      warm.push_back(ellipsoid_ellipsoid(e, cases.back().pa, e, cases.back().pb).midway);
-    }
-    constexpr int kRepeats = 50;
-    double sink = 0;
-    for (int mode = 0; mode < 2; ++mode) {
-      const std::clock_t t0 = std::clock();
-      for (int k = 0; k < kRepeats; ++k)
-        for (size_t i = 0; i < cases.size(); ++i)
-          sink += ellipsoid_ellipsoid(e, cases[i].pa, e, cases[i].pb, mode ? &warm[i] : nullptr)
-                      .g.delta;
-      const double ns = 1e9 * static_cast<double>(std::clock() - t0) / CLOCKS_PER_SEC;
-      std::printf("AR %.1f: %.1f ns per ellipsoid_ellipsoid call, %s (checksum %.3f)\n", ar,
-                  ns / (kRepeats * cases.size()), mode ? "warm (converged point)" : "cold", sink);
-    }
-  }
 }
 
 }  // namespace

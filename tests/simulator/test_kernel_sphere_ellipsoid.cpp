@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "contact.hpp"
+#include "random.hpp"
 #include "kernel_sphere_ellipsoid.hpp"
 #include "shape.hpp"
 
@@ -343,13 +344,6 @@ class MeridianReference {
 
 // ---- random poses ---------------------------------------------------------------------------
 
-Eigen::Quaterniond random_rotation(std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  const double u1 = u(rng), u2 = 2 * std::numbers::pi * u(rng), u3 = 2 * std::numbers::pi * u(rng);
-  return Eigen::Quaterniond(std::sqrt(u1) * std::cos(u3), std::sqrt(1 - u1) * std::sin(u2),
-                            std::sqrt(1 - u1) * std::cos(u2), std::sqrt(u1) * std::sin(u3));
-}
-
 struct Case {
   Pose pose;
   Vec3 s;  // sphere centre, world
@@ -583,24 +577,6 @@ TEST(KernelSphereEllipsoid, ShapeHelpers) {
   EXPECT_NEAR(box.bounding_radius(), std::sqrt(0.75), 1e-15);
   EXPECT_THROW(sphere_ellipsoid(Vec3::Zero(), 0.5, box, Pose{}), std::invalid_argument);
   EXPECT_THROW(require_ellipsoid(ShapeDesc{0.0, 1.0, 1.0}), std::invalid_argument);
-}
-
-// Not a pass/fail check: prints the CPU time per call (meaningful in an optimised build).
-TEST(KernelSphereEllipsoid, ReportsTimePerCall) {
-  std::mt19937_64 rng(5);
-  for (const double ar : {0.1, 2.0}) {
-    const ShapeDesc e = spheroid_from_aspect_ratio(ar);
-    std::vector<Case> cases;
-    for (int i = 0; i < 4096; ++i) cases.push_back(random_case(e, rng));
-    constexpr int kRepeats = 100;
-    double sink = 0;
-    const std::clock_t t0 = std::clock();  // CPU time: robust against a shared machine
-    for (int k = 0; k < kRepeats; ++k)
-      for (const Case& c : cases) sink += sphere_ellipsoid(c.s, c.r, e, c.pose).delta;
-    const double ns = 1e9 * static_cast<double>(std::clock() - t0) / CLOCKS_PER_SEC;
-    std::printf("AR %.1f: %.1f ns per sphere_ellipsoid call (checksum %.3f)\n", ar,
-                ns / (kRepeats * cases.size()), sink);
-  }
 }
 
 }  // namespace
