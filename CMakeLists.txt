@@ -42,5 +42,7 @@ include(cmake/TumblerTest.cmake)
 enable_testing()
 
 add_subdirectory(simulator)
+add_subdirectory(cgtool)
+add_subdirectory(fit)
 add_subdirectory(bench)
 add_subdirectory(tests)

@@ -1,0 +1,1 @@
+# fit: tumbler-fit (issue 5). Targets are added as the module is built.

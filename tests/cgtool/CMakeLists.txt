@@ -1,0 +1,1 @@
+# cgtool tests (issue 4).

@@ -1,0 +1,1 @@
+# fit tests (issue 5).
