@@ -75,10 +75,10 @@ int main(int argc, char** argv) {
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const StageTimes& t = sim.times();
-    std::printf("%-18s %10s %10s\n", "stage", "seconds", "ms/step");
+    std::printf("%-28s %10s %10s\n", "stage", "seconds", "ms/step");
     for (int k = 0; k < static_cast<int>(Timer::Count); ++k)
-      std::printf("%-18s %10.3f %10.4f\n", kTimerNames[k], t.seconds[k], 1e3 * t.seconds[k] / steps);
-    std::printf("%-18s %10.3f %10.4f\n", "total", wall, 1e3 * wall / steps);
+      std::printf("%-28s %10.3f %10.4f\n", kTimerNames[k], t.seconds[k], 1e3 * t.seconds[k] / steps);
+    std::printf("%-28s %10.3f %10.4f\n", "total", wall, 1e3 * wall / steps);
     nlohmann::json j;
     j["ms_per_step"] = 1e3 * wall / static_cast<double>(steps);
     j["threads"] = threads;

@@ -1,15 +1,16 @@
 // Checkpoints: every field of State, plus the scene it belongs to, in one HDF5 file.
 //
-// Layout: root attributes `format_version` = [1, 0] and `kind` = "tumbler-checkpoint";
+// Layout: root attributes `format_version` = [1, 1] and `kind` = "tumbler-checkpoint";
 // /model/{resolved_toml, scene_text, scene_path} (strings); /state/<field> one dataset per State
 // field (scalars as scalar datasets, per-particle Vec3 arrays as [n, 3] float64, the Verlet pairs
-// as parallel arrays pair_i, pair_j, pair_xi, pair_f_prev, pair_in_contact with their count
-// n_pairs). Doubles are stored as IEEE float64 little endian, which on x86-64 is the memory
+// as parallel arrays pair_i, pair_j, pair_xi, pair_f_prev, pair_in_contact, pair_warm,
+// pair_has_warm with their count n_pairs; orientations as [n, 4]). Doubles are stored as IEEE float64 little endian, which on x86-64 is the memory
 // format itself, so every bit (signed zeros, NaN payloads) comes back.
 //
 // Adding a State field is one line in kFields below (name and member pointer); the same line
 // writes and reads it. Types handled by put/get: int, bool, Stage, std::int64_t, double,
-// std::string, std::vector<int>, std::vector<Vec3>, and vectors of Pair members.
+// std::string, std::vector<int>, std::vector<Vec3>, std::vector<Quaterniond>, and vectors of
+// Pair members.
 //
 // Atomicity: the file is written to `path + ".tmp"`, closed (checked), fsync'ed and renamed over
 // `path`; a kill at any point leaves the previous checkpoint intact (at worst a stale .tmp, which
@@ -31,7 +32,7 @@ namespace tumbler {
 namespace {
 
 constexpr std::int32_t kCheckpointMajor = 1;
-constexpr std::int32_t kCheckpointMinor = 0;
+constexpr std::int32_t kCheckpointMinor = 1;  // 1.1: orientations, pair warm starts
 constexpr const char* kKind = "tumbler-checkpoint";
 
 static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 arrays are written as [n, 3] doubles");
@@ -51,6 +52,19 @@ void get(const h5::Group& g, const char* n, std::vector<Vec3>& v) {
   if (d.size() != 2 || d[1] != 3) bad(g, n, "expected an [n, 3] array");
   v.assign(d[0], Vec3::Zero());
   if (!a.empty()) std::memcpy(v[0].data(), a.data(), a.size() * sizeof(double));
+}
+
+// Quaternions as [n, 4] in Eigen's coefficient order (x, y, z, w).
+static_assert(sizeof(Eigen::Quaterniond) == 4 * sizeof(double), "quaternions are written as [n, 4] doubles");
+void put(h5::Group& g, const char* n, const std::vector<Eigen::Quaterniond>& v) {
+  g.write(n, v.empty() ? nullptr : v[0].coeffs().data(), {v.size(), 4});
+}
+void get(const h5::Group& g, const char* n, std::vector<Eigen::Quaterniond>& v) {
+  std::vector<hsize_t> d;
+  std::vector<double> a = g.read<double>(n, &d);
+  if (d.size() != 2 || d[1] != 4) bad(g, n, "expected an [n, 4] array");
+  v.assign(d[0], Eigen::Quaterniond::Identity());
+  if (!a.empty()) std::memcpy(v[0].coeffs().data(), a.data(), a.size() * sizeof(double));
 }
 
 template <h5::Element T>
@@ -154,6 +168,7 @@ const Field kFields[] = {
     member<&State::a_prev>("a_prev"),
     member<&State::alpha_prev>("alpha_prev"),
     member<&State::x_ref>("x_ref"),
+    member<&State::q>("q"),
     member<&State::n_bulk>("n_bulk"),
     pair_count("n_pairs"),
     pair_member<&Pair::i>("pair_i"),
@@ -161,6 +176,8 @@ const Field kFields[] = {
     pair_member<&Pair::xi>("pair_xi"),
     pair_member<&Pair::f_prev>("pair_f_prev"),
     pair_member<&Pair::in_contact>("pair_in_contact"),
+    pair_member<&Pair::warm>("pair_warm"),
+    pair_member<&Pair::has_warm>("pair_has_warm"),
     member<&State::x_at_build>("x_at_build"),
     member<&State::list_valid>("list_valid"),
     member<&State::step>("step"),

@@ -6,7 +6,7 @@
 // centres, at depth delta/2 inside each surface: p = x_A + (r_A - delta/2) n.
 //
 // Kernels are pure functions (two shapes and poses in, a geometry out), kept in a table indexed
-// by the two shape types, as in Box2D's and MuJoCo's collision tables; tests call them directly.
+// by the two shape types (pair_kernels.hpp); tests call them directly.
 //
 // Law: composed of slots (normal spring, normal dashpot, tangential spring with Coulomb limit,
 // tangential dashpot), geometry and relative velocity in, force out; the only history is the
@@ -40,12 +40,6 @@ inline ContactGeometry sphere_sphere(const Body& a, const Body& b) {
   g.n = dist > 0.0 ? Vec3(d / dist) : Vec3::UnitZ();
   g.point = a.x + (a.radius - 0.5 * g.delta) * g.n;
   return g;
-}
-
-using PairKernel = ContactGeometry (*)(const Body&, const Body&);
-inline constexpr PairKernel kPairKernels[kShapeCount][kShapeCount] = {{&sphere_sphere}};
-inline PairKernel pair_kernel(Shape a, Shape b) {
-  return kPairKernels[static_cast<int>(a)][static_cast<int>(b)];
 }
 
 // Relative motion of A with respect to B at the contact point.

@@ -24,85 +24,146 @@ double inside_fraction(double delta_now, double ddelta) {
 
 }  // namespace
 
-ForceCounters compute_pair_forces(const Model& model, State& state, const Predicted& pred,
-                                  PairForces& out) {
-  const std::size_t np = state.pairs.size();
-  out.resize(np);
+void PairClasses::build(const Model& model, const State& state) {
+  for (auto& v : of) v.clear();
+  for (std::size_t k = 0; k < state.pairs.size(); ++k) {
+    const Pair& p = state.pairs[k];
+    const PairType t =
+        pair_type(model.species[state.species[p.i]].shape, model.species[state.species[p.j]].shape);
+    of[static_cast<int>(t)].push_back(static_cast<int>(k));
+  }
+  pairs = state.pairs.size();
+}
+
+namespace {
+
+// The geometry of pair k of a given type, or false if the broad phase finds it apart (only asked
+// for pairs not in contact at the previous step). `d` is x_j - x_i (nearest image).
+template <PairType T>
+bool pair_geometry_at(const State& state, Pair& pr, const Species& si, const Species& sj, const Vec3& d,
+                      ContactGeometry& g, KernelCounters& kc) {
+  const int i = pr.i, j = pr.j;
+  if constexpr (T == PairType::SphereSphere) {
+    const double reach = si.radius + sj.radius;
+    if (!pr.in_contact && d.squaredNorm() >= reach * reach) return false;
+    g = sphere_sphere(Body{state.x[i], si.radius}, Body{state.x[i] + d, sj.radius});
+    return true;
+  } else {
+    const double reach = si.radius + sj.radius;  // bounding spheres first
+    if (!pr.in_contact && d.squaredNorm() >= reach * reach) return false;
+    const Pose a{state.x[i], state.q[i]}, b{state.x[i] + d, state.q[j]};
+    if (!pr.in_contact && !pair_may_touch(si, a, sj, b, 0.0)) return false;
+    PairCall call;
+    if constexpr (T == PairType::SpheroidSpheroid) {
+      // The warm start lives in i's body frame, so it follows i as it moves and turns.
+      const Vec3 warm = a.x + a.q * pr.warm;
+      if (pr.has_warm) call.warm = &warm;
+      g = kernel_spheroid_spheroid(si, a, sj, b, call);
+      pr.warm = a.q.conjugate() * (call.midway - a.x);
+      pr.has_warm = true;
+    } else {
+      g = si.is_sphere() ? kernel_sphere_spheroid(si, a, sj, b, call) : kernel_spheroid_sphere(si, a, sj, b, call);
+    }
+    kc.add(call);
+    return true;
+  }
+}
+
+template <PairType T>
+ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
+                        const std::vector<int>* indices, PairForces& out) {
+  const std::size_t np = indices ? indices->size() : state.pairs.size();
   const double dt = model.dt;
   long contacts = 0;
   double max_overlap = 0.0;
-#pragma omp parallel for schedule(static) reduction(+ : contacts) reduction(max : max_overlap) \
-    if (np >= static_cast<std::size_t>(kParallelMin))
-  for (std::size_t k = 0; k < np; ++k) {
-    Pair& pr = state.pairs[k];
-    const int i = pr.i, j = pr.j;
-    const Species& si = model.species[state.species[i]];
-    const Species& sj = model.species[state.species[j]];
-    const Vec3 d = min_image(model.domain, state.x[i], state.x[j]);
-    const double reach = si.radius + sj.radius;
-    out.state[k] = kApart;
-    if (!pr.in_contact && d.squaredNorm() >= reach * reach) continue;  // neither now nor before
+  KernelCounters kernel;
+#pragma omp parallel if (np >= static_cast<std::size_t>(kParallelMin))
+  {
+    KernelCounters kc;  // per thread; integer sums, so the total is the same for any thread count
+#pragma omp for schedule(static) reduction(+ : contacts) reduction(max : max_overlap)
+    for (std::size_t m = 0; m < np; ++m) {
+      const std::size_t k = indices ? static_cast<std::size_t>((*indices)[m]) : m;
+      Pair& pr = state.pairs[k];
+      const int i = pr.i, j = pr.j;
+      const Species& si = model.species[state.species[i]];
+      const Species& sj = model.species[state.species[j]];
+      const Vec3 d = min_image(model.domain, state.x[i], state.x[j]);
+      out.state[k] = kApart;
+      ContactGeometry g;
+      if (!pair_geometry_at<T>(state, pr, si, sj, d, g, kc)) continue;  // neither now nor before
 
-    const Body a{state.x[i], si.radius};
-    const Body b{state.x[i] + d, sj.radius};
-    // Sphere pairs (every pair at AR = 1, and all wall pairs) take the inlined closed form.
-    const ContactGeometry g = si.shape == Shape::Sphere && sj.shape == Shape::Sphere
-                                  ? sphere_sphere(a, b)
-                                  : pair_kernel(si.shape, sj.shape)(a, b);
-    const Vec3 bi = g.point - a.x, bj = g.point - b.x;
-    const ContactLaw& law = model.law(state.species[i], state.species[j]);
-    // Change of overlap over the step, from the drift velocities (state.v holds v_{n+1/2}).
-    const RelativeVelocity drift =
-        relative_velocity(g.n, state.v[i], state.w[i], bi, state.v[j], state.w[j], bj);
-    const double ddelta = drift.vn * dt;
+      const Vec3 bi = g.point - state.x[i], bj = g.point - (state.x[i] + d);  // branches from the centres
+      const ContactLaw& law = model.law(state.species[i], state.species[j]);
+      // Change of overlap over the step, from the drift velocities (state.v holds v_{n+1/2}).
+      const RelativeVelocity drift =
+          relative_velocity(g.n, state.v[i], state.w[i], bi, state.v[j], state.w[j], bj);
+      const double ddelta = drift.vn * dt;
 
-    if (g.delta > 0.0) {
-      // Advance the tangential spring with the half-step slip (midpoint rule), then project.
-      // On the step a contact closes, only the slip after closing counts. The slip is tangent to
-      // the new normal already, so one projection (of the old spring) suffices.
-      project_spring(pr.xi, g.n);
-      pr.xi += drift.vt * (pr.in_contact ? dt : dt * inside_fraction(g.delta, ddelta));
-      const RelativeVelocity rv =
-          relative_velocity(g.n, pred.v[i], pred.w[i], bi, pred.v[j], pred.w[j], bj);
-      const ContactForce f = contact_force(law, g.delta, g.n, rv, pr.xi);
-      Vec3 rest_close = f.rest;
-      if (!pr.in_contact) rest_close *= 2.0 * inside_fraction(g.delta, ddelta);  // just closed
-      out.f_open[k] = f.total();
-      out.b_i[k] = bi;
-      out.b_j[k] = bj;
-      if (pr.in_contact) {
-        out.state[k] = kTouching;
-      } else {
-        out.f_close[k] = f.elastic + rest_close;
-        out.state[k] = kClosed;
+      if (g.delta > 0.0) {
+        // Advance the tangential spring with the half-step slip (midpoint rule), then project.
+        // On the step a contact closes, only the slip after closing counts. The slip is tangent to
+        // the new normal already, so one projection (of the old spring) suffices.
+        project_spring(pr.xi, g.n);
+        pr.xi += drift.vt * (pr.in_contact ? dt : dt * inside_fraction(g.delta, ddelta));
+        const RelativeVelocity rv =
+            relative_velocity(g.n, pred.v[i], pred.w[i], bi, pred.v[j], pred.w[j], bj);
+        const ContactForce f = contact_force(law, g.delta, g.n, rv, pr.xi);
+        Vec3 rest_close = f.rest;
+        if (!pr.in_contact) rest_close *= 2.0 * inside_fraction(g.delta, ddelta);  // just closed
+        out.f_open[k] = f.total();
+        out.b_i[k] = bi;
+        out.b_j[k] = bj;
+        if (pr.in_contact) {
+          out.state[k] = kTouching;
+        } else {
+          out.f_close[k] = f.elastic + rest_close;
+          out.state[k] = kClosed;
+        }
+        pr.f_prev = f.rest;
+        pr.in_contact = true;
+        ++contacts;
+        max_overlap = std::max(max_overlap, g.delta / std::min(si.min_semi_axis(), sj.min_semi_axis()));
+      } else if (pr.in_contact) {
+        // Just opened: the non-elastic force ran from f_prev to its value at delta = 0 over the
+        // first part of the step; close the step with the matching impulse, open the next with 0.
+        const RelativeVelocity rv =
+            relative_velocity(g.n, pred.v[i], pred.w[i], bi, pred.v[j], pred.w[j], bj);
+        Vec3 xi = pr.xi;
+        project_spring(xi, g.n);
+        const ContactForce f_end = contact_force(law, 0.0, g.n, rv, xi);
+        const double frac = inside_fraction(g.delta, ddelta);
+        const Vec3 fc = frac * (pr.f_prev + f_end.rest) - pr.f_prev;
+        out.state[k] = kOpened;
+        out.f_close[k] = fc;
+        out.b_i[k] = bi;
+        out.b_j[k] = bj;
+        pr.xi.setZero();
+        pr.f_prev.setZero();
+        pr.in_contact = false;
       }
-      pr.f_prev = f.rest;
-      pr.in_contact = true;
-      ++contacts;
-      max_overlap = std::max(max_overlap, g.delta / std::min(si.radius, sj.radius));
-    } else if (pr.in_contact) {
-      // Just opened: the non-elastic force ran from f_prev to its value at delta = 0 over the
-      // first part of the step; close the step with the matching impulse, open the next with 0.
-      const RelativeVelocity rv =
-          relative_velocity(g.n, pred.v[i], pred.w[i], bi, pred.v[j], pred.w[j], bj);
-      Vec3 xi = pr.xi;
-      project_spring(xi, g.n);
-      const ContactForce f_end = contact_force(law, 0.0, g.n, rv, xi);
-      const double frac = inside_fraction(g.delta, ddelta);
-      const Vec3 fc = frac * (pr.f_prev + f_end.rest) - pr.f_prev;
-      out.state[k] = kOpened;
-      out.f_close[k] = fc;
-      out.b_i[k] = bi;
-      out.b_j[k] = bj;
-      pr.xi.setZero();
-      pr.f_prev.setZero();
-      pr.in_contact = false;
     }
+#pragma omp critical(tumbler_kernel_counters)
+    kernel.merge(kc);
   }
   ForceCounters c;
   c.contacts = contacts;
   c.max_overlap = max_overlap;
+  c.kernel = kernel;
   return c;
+}
+
+}  // namespace
+
+ForceCounters compute_pair_forces(const Model& model, State& state, const Predicted& pred, PairType type,
+                                  const std::vector<int>* indices, PairForces& out) {
+  out.resize(state.pairs.size());
+  switch (type) {
+    case PairType::SphereSphere: return pair_pass<PairType::SphereSphere>(model, state, pred, indices, out);
+    case PairType::SphereSpheroid: return pair_pass<PairType::SphereSpheroid>(model, state, pred, indices, out);
+    case PairType::SpheroidSpheroid:
+      return pair_pass<PairType::SpheroidSpheroid>(model, state, pred, indices, out);
+  }
+  return {};
 }
 
 void PairIncidence::build(const State& state) {

@@ -15,8 +15,10 @@
 
 #include "contact.hpp"
 #include "model.hpp"
+#include "pair_kernels.hpp"
 #include "state.hpp"
 
+#include <array>
 #include <vector>
 
 namespace tumbler {
@@ -58,14 +60,26 @@ struct PairIncidence {
   void build(const State& state);
 };
 
-struct ForceCounters {
-  long contacts = 0;          // pairs in contact after this evaluation
-  double max_overlap = 0.0;   // largest overlap / (smaller radius)
+// The listed pairs split by pair type (indices into State::pairs, ascending), so each type runs
+// as its own pass with its own timer and no per-pair dispatch. Rebuilt with the Verlet list;
+// unused when every species is a sphere (one pass over all pairs).
+struct PairClasses {
+  std::array<std::vector<int>, kPairTypeCount> of;
+  std::size_t pairs = 0;
+  std::int64_t list_build = -1;
+  void build(const Model& model, const State& state);
 };
 
-// Evaluate every pair (in parallel); updates each pair's history (xi, f_prev, in_contact).
-ForceCounters compute_pair_forces(const Model& model, State& state, const Predicted& pred,
-                                  PairForces& out);
+struct ForceCounters {
+  long contacts = 0;          // pairs in contact after this evaluation
+  double max_overlap = 0.0;   // largest overlap / (smallest semi-axis of the two bodies)
+  KernelCounters kernel;      // iterative kernels: calls, iterations, fallbacks, failures
+};
+
+// Evaluate the pairs of one type (in parallel), or every pair when `indices` is null (all of
+// them of that type); updates each pair's history (xi, f_prev, in_contact, warm start).
+ForceCounters compute_pair_forces(const Model& model, State& state, const Predicted& pred, PairType type,
+                                  const std::vector<int>* indices, PairForces& out);
 // Sum pair results per bulk particle (deterministic order, independent of thread count).
 void accumulate(const State& state, const PairIncidence& inc, const PairForces& pf, ParticleForces& out);
 

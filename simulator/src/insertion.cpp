@@ -1,6 +1,7 @@
 #include "insertion.hpp"
 
 #include "neighbor.hpp"
+#include "pair_kernels.hpp"
 #include "random.hpp"
 
 #include <cmath>
@@ -47,15 +48,17 @@ void insert_particles(const Model& model, State& state) {
 
   std::vector<int> species;
   std::vector<Vec3> pos, vel;
+  std::vector<Eigen::Quaterniond> rot;
   // Everything already present, for overlap checks: explicit particles, then accepted ones.
   std::vector<Vec3> occ_x(state.x.begin(), state.x.end());
-  std::vector<double> occ_r;
-  for (int p = 0; p < state.n(); ++p) occ_r.push_back(model.species[state.species[p]].radius);
+  std::vector<Eigen::Quaterniond> occ_q(state.q.begin(), state.q.end());
+  std::vector<int> occ_s(state.species.begin(), state.species.end());
 
   const long max_trials = 2000L * total + 100000L;
   long trials = 0;
   for (int s = 0; s < static_cast<int>(counts.size()); ++s) {
-    const double r = model.species[s].radius;
+    const Species& sp = model.species[s];
+    const double r = sp.radius;  // bounding radius
     for (int c = 0; c < counts[s]; ++c) {
       for (;;) {
         if (++trials > max_trials) {
@@ -67,17 +70,26 @@ void insert_particles(const Model& model, State& state) {
           throw InsertionError(msg.str());
         }
         const Vec3 x = random_position(model, r, rng);
+        // Spheroids get a uniformly random orientation (spheres draw nothing, so their sequence
+        // does not depend on whether spheroids exist in the scene).
+        const Eigen::Quaterniond q = sp.is_sphere() ? Eigen::Quaterniond::Identity() : random_rotation(rng);
         bool free = true;
-        for (std::size_t q = 0; q < occ_x.size() && free; ++q) {
-          const double cut = r + occ_r[q];
-          free = min_image(model.domain, x, occ_x[q]).squaredNorm() >= cut * cut;
+        for (std::size_t o = 0; o < occ_x.size() && free; ++o) {
+          const Species& so = model.species[occ_s[o]];
+          const double cut = r + so.radius;
+          const Vec3 d = min_image(model.domain, x, occ_x[o]);
+          if (d.squaredNorm() >= cut * cut) continue;           // bounding spheres apart
+          if (sp.is_sphere() && so.is_sphere()) free = false;   // spheres: that is the contact
+          else free = pair_geometry(sp, Pose{x, q}, so, Pose{x + d, occ_q[o]}).delta < 0.0;
         }
         if (!free) continue;
         species.push_back(s);
         pos.push_back(x);
+        rot.push_back(q);
         vel.push_back(model.schedule.insert_speed * random_direction(rng));
         occ_x.push_back(x);
-        occ_r.push_back(r);
+        occ_q.push_back(q);
+        occ_s.push_back(s);
         break;
       }
     }
@@ -92,6 +104,7 @@ void insert_particles(const Model& model, State& state) {
     state.x[dst] = old.x[src];
     state.v[dst] = old.v[src];
     state.w[dst] = old.w[src];
+    state.q[dst] = old.q[src];
     state.x_ref[dst] = old.x_ref[src];
   };
   for (int p = 0; p < nb_old; ++p) place(p, p);
@@ -101,6 +114,7 @@ void insert_particles(const Model& model, State& state) {
     state.x[p] = pos[q];
     state.v[p] = vel[q];
     state.w[p].setZero();
+    state.q[p] = rot[q];
     state.x_ref[p].setZero();
   }
   for (int p = nb_old; p < old.n(); ++p) place(p + n_ins, p);

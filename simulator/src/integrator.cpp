@@ -1,5 +1,7 @@
 #include "integrator.hpp"
 
+#include "rigid_body.hpp"
+
 #include <cmath>
 
 namespace tumbler {
@@ -12,6 +14,15 @@ void kick_drift(const Model& model, State& state) {
   for (int p = 0; p < nb; ++p) {
     state.v[p] += h * state.a[p];
     state.w[p] += h * state.alpha[p];
+    const Species& s = model.species[state.species[p]];
+    if (!s.is_sphere()) {
+      // The half kick above is L += dt/2 T in terms of w (alpha = I_world^-1 T at this q). Then
+      // the exact free rotation for dt (Dullweber-Leimkuhler-McLachlan splitting, gyroscopic term
+      // included), and w from the new orientation: the second half kick is in kick().
+      const Vec3 L = angular_momentum(state.q[p], s.inertia_body, state.w[p]);
+      free_rotation(state.q[p], s.inertia_body, L, dt);
+      state.w[p] = angular_velocity(state.q[p], s.inertia_body, L);
+    }
     Vec3& x = state.x[p];
     x += dt * state.v[p];
     for (int k = 0; k < 3; ++k) {
@@ -57,6 +68,9 @@ void predict(const Model& model, const State& state, Predicted& pred) {
 
 namespace {
 inline Vec3 accel(const Model& m, const Species& s, const Vec3& f) { return f / s.mass + m.gravity; }
+inline Vec3 angular_accel(const Species& s, const Eigen::Quaterniond& q, const Vec3& torque) {
+  return s.is_sphere() ? Vec3(torque / s.inertia) : inverse_inertia_times(q, s.inertia_body, torque);
+}
 }  // namespace
 
 void kick(const Model& model, State& state, const ParticleForces& pf) {
@@ -66,11 +80,11 @@ void kick(const Model& model, State& state, const ParticleForces& pf) {
   for (int p = 0; p < nb; ++p) {
     const Species& s = model.species[state.species[p]];
     state.v[p] += h * accel(model, s, pf.f_close[p]);
-    state.w[p] += h * (pf.t_close[p] / s.inertia);
+    state.w[p] += h * angular_accel(s, state.q[p], pf.t_close[p]);
     state.a_prev[p] = state.a[p];
     state.alpha_prev[p] = state.alpha[p];
     state.a[p] = accel(model, s, pf.f_open[p]);
-    state.alpha[p] = pf.t_open[p] / s.inertia;
+    state.alpha[p] = angular_accel(s, state.q[p], pf.t_open[p]);
   }
 }
 
@@ -78,7 +92,7 @@ void set_accelerations(const Model& model, State& state, const ParticleForces& p
   for (int p = 0; p < state.n_bulk; ++p) {
     const Species& s = model.species[state.species[p]];
     state.a[p] = state.a_prev[p] = accel(model, s, pf.f_open[p]);
-    state.alpha[p] = state.alpha_prev[p] = pf.t_open[p] / s.inertia;
+    state.alpha[p] = state.alpha_prev[p] = angular_accel(s, state.q[p], pf.t_open[p]);
   }
 }
 
@@ -86,7 +100,9 @@ double kinetic_energy(const Model& model, const State& state) {
   double e = 0.0;
   for (int p = 0; p < state.n_bulk; ++p) {
     const Species& s = model.species[state.species[p]];
-    e += 0.5 * s.mass * state.v[p].squaredNorm() + 0.5 * s.inertia * state.w[p].squaredNorm();
+    e += 0.5 * s.mass * state.v[p].squaredNorm();
+    e += s.is_sphere() ? 0.5 * s.inertia * state.w[p].squaredNorm()
+                       : 0.5 * state.w[p].dot(angular_momentum(state.q[p], s.inertia_body, state.w[p]));
   }
   return e;
 }

@@ -20,19 +20,26 @@ namespace tumbler {
 
 using Vec3 = Eigen::Vector3d;
 
-// Shape types index the pair-kernel table (contact_geometry.hpp). Only spheres so far; spheroids
-// (superquadrics with n1 = n2 = 2) are added by issue 3 without changing the table's shape.
-enum class Shape : std::uint8_t { Sphere = 0 };
-inline constexpr int kShapeCount = 1;
+// Shape types index the pair-kernel table (pair_kernels.hpp). A spheroid is a superquadric with
+// n1 = n2 = 2 and its symmetry axis along body x (shape.hpp); its semi-axes are in Species.
+enum class Shape : std::uint8_t { Sphere = 0, Spheroid = 1 };
+inline constexpr int kShapeCount = 2;
 
 struct Species {
   std::string name;
   Shape shape = Shape::Sphere;
-  double radius = 0.5;    // bounding radius; for spheres the radius
+  double radius = 0.5;    // bounding radius (largest semi-axis); for spheres the radius
+  Vec3 semi_axes = Vec3::Constant(0.5);  // spheroids: along body x, y, z (spheres: unused, = radius)
   double density = 0.0;   // material density (mass per volume)
   double mass = 0.0;      // of one particle
-  double inertia = 0.0;   // moment of inertia about any axis through the centre (spheres: 2/5 m r^2)
+  double inertia = 0.0;   // spheres: moment of inertia about any axis (2/5 m r^2); spheroids: unused
+  Vec3 inertia_body = Vec3::Zero();  // spheroids: principal moments about body x, y, z
   bool fixed = false;     // fixed (wall) particles are moved kinematically, never integrated
+
+  bool is_sphere() const { return shape == Shape::Sphere; }
+  double min_semi_axis() const { return is_sphere() ? radius : semi_axes.minCoeff(); }
+  Vec3 axes() const { return is_sphere() ? Vec3::Constant(radius) : semi_axes; }
+  Vec3 principal_inertia() const { return is_sphere() ? Vec3::Constant(inertia) : inertia_body; }
 };
 
 // Linear spring-dashpot normal force, linear tangential spring with Coulomb limit, tangential
@@ -99,8 +106,8 @@ struct Model {
   Vec3 gravity = Vec3(0.0, 0.0, -1.0);
   double dt = 1e-3;
   double skin = 0.1;                   // Verlet-list skin, length units
-  double max_overlap = 0.3;            // an overlap beyond this fraction of the smaller radius stops
-                                       // the run as numerically unstable
+  double max_overlap = 0.3;            // an overlap beyond this fraction of the smallest semi-axis
+                                       // of the two bodies stops the run as numerically unstable
   WallMotion wall;
   Schedule schedule;
   OutputSpec output;
@@ -115,6 +122,11 @@ struct Model {
   std::string resolved_toml;  // every parameter after defaults, as TOML (for the trajectory file)
 
   int n_species() const { return static_cast<int>(species.size()); }
+  bool all_spheres() const {
+    for (const Species& s : species)
+      if (!s.is_sphere()) return false;
+    return true;
+  }
   const ContactLaw& law(int a, int b) const { return laws[a * n_species() + b]; }
 };
 

@@ -81,9 +81,7 @@ void carry_history(const std::vector<Pair>& old_pairs, std::vector<Pair>& pairs)
            (old_pairs[o].i < p.i || (old_pairs[o].i == p.i && old_pairs[o].j < p.j)))
       ++o;
     if (o < old_pairs.size() && old_pairs[o].i == p.i && old_pairs[o].j == p.j) {
-      p.xi = old_pairs[o].xi;
-      p.f_prev = old_pairs[o].f_prev;
-      p.in_contact = old_pairs[o].in_contact;
+      p = old_pairs[o];  // same i and j: the whole history (spring, forces, warm start)
     }
   }
 }

@@ -27,6 +27,16 @@ inline Vec3 angular_velocity(const Quat& q, const Vec3& inertia_body, const Vec3
   return q * Vec3(pi.x() / inertia_body.x(), pi.y() / inertia_body.y(), pi.z() / inertia_body.z());
 }
 
+// World-frame angular momentum from w: L = R I R^T w.
+inline Vec3 angular_momentum(const Quat& q, const Vec3& inertia_body, const Vec3& w) {
+  return q * inertia_body.cwiseProduct(q.conjugate() * w);
+}
+
+// Angular acceleration (world frame) that a torque gives at this orientation: R I^-1 R^T T.
+inline Vec3 inverse_inertia_times(const Quat& q, const Vec3& inertia_body, const Vec3& torque) {
+  return q * (q.conjugate() * torque).cwiseQuotient(inertia_body);
+}
+
 // Rotational kinetic energy, (1/2) sum_k pi_k^2 / I_k.
 inline double rotational_energy(const Quat& q, const Vec3& inertia_body, const Vec3& L) {
   const Vec3 pi = q.conjugate() * L;

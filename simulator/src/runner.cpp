@@ -57,14 +57,22 @@ void print_progress(const Simulation& sim, double steps_per_s) {
 void print_stage_table(const Simulation& sim, double wall) {
   const StageTimes& t = sim.times();
   const double steps = std::max<double>(1.0, static_cast<double>(sim.counters().steps));
-  std::fprintf(stderr, "\n%-18s %10s %12s %7s\n", "stage", "seconds", "ms/step", "share");
+  std::fprintf(stderr, "\n%-28s %10s %12s %7s\n", "stage", "seconds", "ms/step", "share");
   for (int k = 0; k < static_cast<int>(Timer::Count); ++k)
-    std::fprintf(stderr, "%-18s %10.3f %12.5f %6.1f%%\n", kTimerNames[k], t.seconds[k],
+    std::fprintf(stderr, "%-28s %10.3f %12.5f %6.1f%%\n", kTimerNames[k], t.seconds[k],
                  1e3 * t.seconds[k] / steps, wall > 0 ? 100.0 * t.seconds[k] / wall : 0.0);
   const double other = wall - t.total();
-  std::fprintf(stderr, "%-18s %10.3f %12.5f %6.1f%%\n", "other", other, 1e3 * other / steps,
+  std::fprintf(stderr, "%-28s %10.3f %12.5f %6.1f%%\n", "other", other, 1e3 * other / steps,
                wall > 0 ? 100.0 * other / wall : 0.0);
-  std::fprintf(stderr, "%-18s %10.3f %12.5f\n\n", "total", wall, 1e3 * wall / steps);
+  std::fprintf(stderr, "%-28s %10.3f %12.5f\n\n", "total", wall, 1e3 * wall / steps);
+  for (int k = 1; k < kPairTypeCount; ++k) {
+    const KernelCounters& kc = sim.counters().kernel[k];
+    if (kc.calls == 0) continue;
+    std::fprintf(stderr, "%-18s kernel calls %llu, mean iterations %.2f, max %d, fallbacks %llu, failures %llu\n",
+                 kPairTypeNames[k], static_cast<unsigned long long>(kc.calls),
+                 static_cast<double>(kc.iterations) / static_cast<double>(kc.calls), kc.max_iterations,
+                 static_cast<unsigned long long>(kc.fallbacks), static_cast<unsigned long long>(kc.failures));
+  }
 }
 
 nlohmann::json summary_json(const Simulation& sim, double wall, int threads, bool resumed,
@@ -91,8 +99,22 @@ nlohmann::json summary_json(const Simulation& sim, double wall, int threads, boo
   j["neighbour_list_builds"] = c.list_builds;
   j["contacts_mean"] = c.steps > 0 ? c.contacts_sum / static_cast<double>(c.steps) : 0.0;
   j["contacts_last"] = c.contacts_last;
+  // Overlaps are relative to the smallest semi-axis of the two bodies (spheres: the smaller radius).
   j["max_overlap_over_radius"] = c.max_overlap;  // in the stage now current (the run, at the end)
   if (c.max_overlap_settle >= 0) j["max_overlap_over_radius_settle"] = c.max_overlap_settle;
+  nlohmann::json kernels;
+  for (int k = 1; k < kPairTypeCount; ++k) {  // the iterative kernels
+    const KernelCounters& kc = c.kernel[k];
+    kernels[kPairTypeNames[k]] = {
+        {"calls", kc.calls},
+        {"mean_iterations", kc.calls ? static_cast<double>(kc.iterations) / static_cast<double>(kc.calls) : 0.0},
+        {"max_iterations", kc.max_iterations},
+        {"fallbacks", kc.fallbacks},
+        {"failures", kc.failures},
+        {"iteration_histogram", kc.histogram}};  // [k]: calls with k iterations; last: 32 or more
+  }
+  j["pair_kernels"] = kernels;
+  if (c.kernel_failure_first_step >= 0) j["pair_kernel_first_failure_step"] = c.kernel_failure_first_step;
   if (c.settle_end_time >= 0) {
     j["settle"] = {{"duration", c.settle_end_time},
                    {"ke_per_particle_mgd", c.settle_end_ke},

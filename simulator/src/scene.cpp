@@ -21,6 +21,8 @@
 // fixed particle differ only in their friction coefficient (wall_friction).
 #include "scene_detail.hpp"
 
+#include "pair_kernels.hpp"
+
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
@@ -64,7 +66,7 @@ const std::vector<SectionSchema>& schema() {
         "rotations", "output_rotations", "particle_density"}},
       {"fill", Form::Table, Scope::Drum, {"settle_min_time", "settle_max_time", "settle_ke"}},
       {"box", Form::Table, Scope::Box, {"lo", "hi", "periodic", "end_time", "output_start"}},
-      {"species", Form::Array, Scope::Box, {"name", "radius", "density", "fixed"}},
+      {"species", Form::Array, Scope::Box, {"name", "shape", "radius", "aspect_ratio", "density", "fixed"}},
       {"particles", Form::Array, Scope::Box,
        {"species", "position", "velocity", "angular_velocity", "orientation"}},
       {"insert", Form::Array, Scope::Box, {"species", "count", "speed"}},
@@ -380,7 +382,8 @@ void write_common(const Common& c, Writer& w) {
 
 struct SpeciesIn {
   std::string name;
-  double radius = 0.5, density = kDefaultDensity;
+  std::string shape = "sphere";  // or "spheroid"
+  double radius = 0.5, aspect_ratio = 1.0, density = kDefaultDensity;
   bool fixed = false;
 };
 struct ParticleIn {
@@ -447,14 +450,19 @@ void read_species(const Ctx& ctx, const toml::table& root, BoxParams& b) {
       if (other.name == s.name)
         r.invalid("name", toml_quote(s.name), "is used by an earlier species",
                   "a unique name per species");
+    s.shape = r.text("shape", "sphere", {"sphere", "spheroid"});
     s.radius = r.real("radius", std::nullopt, positive());
+    s.aspect_ratio = r.real("aspect_ratio", 1.0, closed(0.1, 4.0));
+    if (s.shape == "sphere" && s.aspect_ratio != 1.0)
+      r.invalid("aspect_ratio", fmt(s.aspect_ratio), "is set for a sphere species",
+                "1 (the default) for shape = \"sphere\"; shape = \"spheroid\" for other values");
     s.density = r.real("density", kDefaultDensity, positive());
     s.fixed = r.boolean("fixed", false);
     b.species.push_back(s);
   }
   if (b.species.empty())
     fail(ctx.origin + ": species: a box scene needs at least one [[species]]; allowed: one or more "
-         "[[species]] entries with name, radius, density, fixed");
+         "[[species]] entries with name, shape, radius, aspect_ratio, density, fixed");
 }
 
 void check_inside(const Reader& r, const ParticleIn& p, const BoxParams& b) {
@@ -522,14 +530,26 @@ Vec3 separation(const Domain& d, const Vec3& a, const Vec3& b) {
   return dx;
 }
 
+Eigen::Quaterniond quaternion(const std::array<double, 4>& q) {  // [w, x, y, z], unit (validated)
+  return Eigen::Quaterniond(q[0], q[1], q[2], q[3]);
+}
+
+// A spheroid of aspect ratio 1 stays a spheroid (the rotational integrator and the spheroid
+// kernels run), so tests can compare it with a sphere.
+Species make_species(const SpeciesIn& s) {
+  return s.shape == "spheroid" ? make_spheroid(s.name, s.radius, s.aspect_ratio, s.density, s.fixed)
+                               : make_sphere(s.name, s.radius, s.density, s.fixed);
+}
+
 // Explicit particles must not overlap, unless both are fixed. A uniform grid of cells at least
-// one contact distance wide; the first overlap in file order (i, then j) is reported. Touching
-// spheres (overlap below 1e-9 of the radii sum, i.e. round-off) are accepted.
-void check_overlaps(const Ctx& ctx, const BoxParams& b, const Domain& d) {
+// one contact distance wide (bounding radii); the first overlap in file order (i, then j) is
+// reported. Touching bodies (overlap below 1e-9 of the radii sum, i.e. round-off) are accepted.
+// Pairs with a spheroid are measured with the exact pair kernel (pair_kernels.hpp).
+void check_overlaps(const Ctx& ctx, const BoxParams& b, const std::vector<Species>& species, const Domain& d) {
   const int n = static_cast<int>(b.particles.size());
   if (n < 2) return;
   double r_max = 0.0;
-  for (const auto& p : b.particles) r_max = std::max(r_max, b.species[p.s].radius);
+  for (const auto& p : b.particles) r_max = std::max(r_max, species[p.s].radius);
   std::array<int, 3> dims{};
   for (int k = 0; k < 3; ++k)
     dims[k] = std::clamp(static_cast<int>(d.length()[k] / (2 * r_max)), 1, 1024);
@@ -566,11 +586,24 @@ void check_overlaps(const Ctx& ctx, const BoxParams& b, const Domain& d) {
       for (int j : it->second) {
         const ParticleIn& q = b.particles[j];
         if (j <= i || j >= first || (b.species[p.s].fixed && b.species[q.s].fixed)) continue;
-        const double rs = b.species[p.s].radius + b.species[q.s].radius;
-        const double dd = separation(d, p.x, q.x).norm();
-        if (rs - dd > 1e-9 * rs) first = j, dist = dd, sum = rs;
+        const Species &sp = species[p.s], &sq = species[q.s];
+        const double rs = sp.radius + sq.radius;
+        const Vec3 sep = separation(d, p.x, q.x);
+        const double dd = sep.norm();
+        if (sp.is_sphere() && sq.is_sphere()) {
+          if (rs - dd > 1e-9 * rs) first = j, dist = dd, sum = rs;
+        } else if (dd < rs) {
+          const ContactGeometry g = pair_geometry(sp, Pose{p.x, quaternion(p.q)}, sq, Pose{p.x + sep, quaternion(q.q)});
+          const double scale = sp.min_semi_axis() + sq.min_semi_axis();
+          if (g.delta > 1e-9 * scale) first = j, dist = g.delta, sum = -1.0;
+        }
       }
     }
+    if (first < n && sum < 0.0)
+      fail(ctx.origin + ": particles[" + std::to_string(i) + "] and particles[" + std::to_string(first) +
+           "] overlap by " + approx(dist) + " (exact spheroid contact" +
+           (d.periodic[0] || d.periodic[1] || d.periodic[2] ? ", nearest periodic image" : "") +
+           "); allowed: bodies that do not overlap, unless both particles are fixed");
     if (first < n)
       fail(ctx.origin + ": particles[" + std::to_string(i) + "] and particles[" +
            std::to_string(first) + "] overlap by " + approx(sum - dist) + " (centre distance " +
@@ -581,7 +614,7 @@ void check_overlaps(const Ctx& ctx, const BoxParams& b, const Domain& d) {
 }
 
 void build_box(const Ctx& ctx, const BoxParams& b, Model& m, State& initial) {
-  for (const auto& s : b.species) m.species.push_back(make_sphere(s.name, s.radius, s.density, s.fixed));
+  for (const auto& s : b.species) m.species.push_back(make_species(s));
   m.domain.lo = b.lo;
   m.domain.hi = b.hi;
   m.domain.periodic = b.periodic;
@@ -595,7 +628,7 @@ void build_box(const Ctx& ctx, const BoxParams& b, Model& m, State& initial) {
   s.run_time = b.end_time;
   m.output.start = b.output_start;
   m.output.end = b.end_time;
-  check_overlaps(ctx, b, m.domain);
+  check_overlaps(ctx, b, m.species, m.domain);
 
   initial.resize(static_cast<int>(b.particles.size()));
   int i = 0;
@@ -606,6 +639,7 @@ void build_box(const Ctx& ctx, const BoxParams& b, Model& m, State& initial) {
       initial.x[i] = p.x;
       initial.v[i] = p.v;
       initial.w[i] = p.w;
+      if (!b.species[p.s].fixed && m.species[p.s].shape == Shape::Spheroid) initial.q[i] = quaternion(p.q);
       if (fixed) initial.x_ref[i] = p.x;
       ++i;
     }
@@ -623,7 +657,9 @@ void write_box(const BoxParams& b, Writer& w) {
   for (const auto& s : b.species) {
     w.array_entry("species");
     w.key("name", s.name);
+    w.key("shape", s.shape);
     w.key("radius", s.radius);
+    w.key("aspect_ratio", s.aspect_ratio);
     w.key("density", s.density);
     w.key("fixed", s.fixed);
   }
@@ -697,7 +733,7 @@ Scene parse_scene(const std::string& toml_text, const std::string& origin, const
   std::optional<double> ref_default;
   if (c.kind == "drum") ref_default = m.species[0].mass;
   for (const auto& s : box.species)
-    if (!s.fixed && !ref_default) ref_default = make_sphere(s.name, s.radius, s.density, false).mass;
+    if (!s.fixed && !ref_default) ref_default = make_species(s).mass;
   read_contact(Reader(ctx, table_of(root, "contact"), "contact"), ref_default, c);
   read_time_output(Reader(ctx, table_of(root, "time"), "time"),
                    Reader(ctx, table_of(root, "output"), "output"), c);

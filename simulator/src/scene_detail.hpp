@@ -132,5 +132,9 @@ void write_drum(const DrumParams& p, Writer& w);
 
 // A sphere species: mass = density (4/3) pi r^3, inertia = (2/5) m r^2.
 Species make_sphere(const std::string& name, double radius, double density, bool fixed);
+// A spheroid species of the volume of a sphere of `radius` (symmetry axis along body x):
+// mass = density (4/3) pi a b c, principal moments m (b^2 + c^2)/5, m (a^2 + c^2)/5, m (a^2 + b^2)/5.
+Species make_spheroid(const std::string& name, double radius, double aspect_ratio, double density,
+                      bool fixed);
 
 }  // namespace tumbler::scene_detail

@@ -3,9 +3,10 @@
 //
 // Choices:
 // - Species order is fixed: [0] "spheres", [1] "spheroids", [2] "wall". The bulk sphere diameter
-//   is the unit of length (radius 0.5); the spheroids have the same volume. Until spheroid shapes
-//   exist (issue 3) only aspect_ratio = 1 is accepted, and "spheroids" is then a sphere species
-//   of its own, so trajectories still tell the two constituents apart.
+//   is the unit of length (radius 0.5); the spheroids have the same volume, semi-axes
+//   a = AR^(2/3)/2 along their symmetry axis and b = c = AR^(-1/3)/2 (shape.hpp). At
+//   aspect_ratio = 1 "spheroids" is a sphere species of its own (the sphere path throughout,
+//   design.md §8), so trajectories still tell the two constituents apart.
 // - The wall is a grid of fixed spheres with centres on the cylinder of radius R about the y axis:
 //   round(L/w) rows in y at y = (k + 1/2) L/rows (spacing w when L/w is an integer, as in the
 //   paper; otherwise stretched so the grid closes across the periodic boundary) by round(2 pi R/w)
@@ -14,6 +15,7 @@
 //   rotations + output_rotations turns, and frames are written during the last output_rotations.
 // - The domain is periodic only in y, [0, L); in x and z it spans the wall spheres.
 #include "scene_detail.hpp"
+#include "shape.hpp"
 
 #include <climits>
 #include <cmath>
@@ -30,10 +32,6 @@ int wall_cols(const DrumParams& p) {
 }
 
 void check_drum_geometry(const Reader& drum, const DrumParams& p) {
-  if (p.aspect_ratio != 1.0)
-    drum.invalid("aspect_ratio", fmt(p.aspect_ratio),
-                 "asks for spheroids, which are not supported yet",
-                 "aspect_ratio = 1.0 for now (spheroid shapes come in a later version)");
   if (wall_rows(p) < 1)
     drum.out_of_range("depth", fmt(p.depth),
                       "depth >= wall_diameter/2 = " + fmt(p.wall_diameter / 2) +
@@ -49,6 +47,24 @@ void check_drum_geometry(const Reader& drum, const DrumParams& p) {
 }
 
 }  // namespace
+
+Species make_spheroid(const std::string& name, double radius, double aspect_ratio, double density,
+                      bool fixed) {
+  Species s;
+  s.name = name;
+  s.shape = Shape::Spheroid;
+  const ShapeDesc e = spheroid_from_aspect_ratio(aspect_ratio);  // volume of a d = 1 sphere
+  s.semi_axes = 2.0 * radius * Vec3(e.a, e.b, e.c);
+  s.radius = s.semi_axes.maxCoeff();
+  s.density = density;
+  const Vec3& ax = s.semi_axes;
+  s.mass = density * kPi * (4.0 / 3.0) * (ax.x() * ax.y() * ax.z());
+  s.inertia_body = 0.2 * s.mass * Vec3(ax.y() * ax.y() + ax.z() * ax.z(), ax.x() * ax.x() + ax.z() * ax.z(),
+                                       ax.x() * ax.x() + ax.y() * ax.y());
+  s.inertia = 0.0;
+  s.fixed = fixed;
+  return s;
+}
 
 Species make_sphere(const std::string& name, double radius, double density, bool fixed) {
   Species s;
@@ -89,7 +105,9 @@ DrumParams read_drum(const Reader& drum, const Reader& fill) {
 void build_drum(const DrumParams& p, Model& m, State& initial) {
   const double w = p.wall_diameter;
   m.species = {make_sphere("spheres", kBulkRadius, p.particle_density, false),
-               make_sphere("spheroids", kBulkRadius, p.particle_density, false),
+               p.aspect_ratio == 1.0
+                   ? make_sphere("spheroids", kBulkRadius, p.particle_density, false)
+                   : make_spheroid("spheroids", kBulkRadius, p.aspect_ratio, p.particle_density, false),
                make_sphere("wall", w / 2, p.particle_density, true)};
 
   m.domain.lo = Vec3(-p.radius - w, 0.0, -p.radius - w);
@@ -185,7 +203,7 @@ radius = 15.0
 depth = 6.0                  # along the axis y, periodic
 wall_diameter = 0.5
 froude = 0.01                # omega^2 R / g
-aspect_ratio = 1.0           # spheroid a/b; 1 = spheres (the only value supported so far)
+aspect_ratio = 1.0           # spheroid a/b (symmetry axis / cross axis), 0.1 to 4; 1 = spheres
 n_spheres = 1000
 n_spheroids = 1000
 rotations = 10.0             # turns before output starts

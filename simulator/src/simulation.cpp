@@ -25,9 +25,31 @@ void Simulation::evaluate_forces() {
     ++counters_.list_builds;
   }
   ForceCounters fc;
-  {
-    ScopedTimer t(times_, Timer::Contacts);
-    fc = compute_pair_forces(model_, state_, pred_, pair_forces_);
+  if (model_.all_spheres()) {  // AR = 1: one pass of the closed form over every pair
+    ScopedTimer t(times_, Timer::ContactsSphereSphere);
+    fc = compute_pair_forces(model_, state_, pred_, PairType::SphereSphere, nullptr, pair_forces_);
+  } else {
+    if (classes_.list_build != counters_.list_builds || classes_.pairs != state_.pairs.size()) {
+      ScopedTimer t(times_, Timer::Neighbor);
+      classes_.build(model_, state_);
+      classes_.list_build = counters_.list_builds;
+    }
+    for (int k = 0; k < kPairTypeCount; ++k) {
+      const PairType type = static_cast<PairType>(k);
+      ScopedTimer t(times_, contact_timer(type));
+      const ForceCounters c = compute_pair_forces(model_, state_, pred_, type, &classes_.of[k], pair_forces_);
+      fc.contacts += c.contacts;
+      fc.max_overlap = std::max(fc.max_overlap, c.max_overlap);
+      counters_.kernel[k].merge(c.kernel);
+      if (c.kernel.failures > 0 && counters_.kernel_failure_first_step < 0) {
+        counters_.kernel_failure_first_step = state_.step;
+        std::fprintf(stderr,
+                     "tumbler-sim: warning: %llu %s contact solve(s) did not converge at step %lld; the "
+                     "best estimate was used (failures are counted in summary.json)\n",
+                     static_cast<unsigned long long>(c.kernel.failures), kPairTypeNames[k],
+                     static_cast<long long>(state_.step));
+      }
+    }
   }
   {
     ScopedTimer t(times_, Timer::Forces);
@@ -45,7 +67,7 @@ void Simulation::evaluate_forces() {
   if (fc.max_overlap > bound && failure_.empty()) {
     char buf[256];
     std::snprintf(buf, sizeof buf,
-                  "an overlap of %.3g of the smaller radius, beyond %s = %.3g: the contacts are too soft "
+                  "an overlap of %.3g of the smallest semi-axis, beyond %s = %.3g: the contacts are too soft "
                   "for the impact speeds, or dt too large",
                   fc.max_overlap, state_.stage == Stage::Run ? "time.max_overlap" : "1 while filling", bound);
     failure_ = buf;

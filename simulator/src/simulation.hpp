@@ -20,9 +20,24 @@
 
 namespace tumbler {
 
-enum class Timer : int { Neighbor = 0, Contacts, Forces, Integration, Output, Count };
+// The contact stage is timed per pair type (PairType order), as each type runs as its own pass.
+enum class Timer : int {
+  Neighbor = 0,
+  ContactsSphereSphere,
+  ContactsSphereSpheroid,
+  ContactsSpheroidSpheroid,
+  Forces,
+  Integration,
+  Output,
+  Count
+};
 inline constexpr std::array<const char*, static_cast<int>(Timer::Count)> kTimerNames = {
-    "neighbour search", "contacts", "forces", "integration", "output"};
+    "neighbour search",          "contacts sphere-sphere", "contacts sphere-spheroid",
+    "contacts spheroid-spheroid", "forces",                 "integration",
+    "output"};
+inline Timer contact_timer(PairType t) {
+  return static_cast<Timer>(static_cast<int>(Timer::ContactsSphereSphere) + static_cast<int>(t));
+}
 
 struct StageTimes {
   std::array<double, static_cast<int>(Timer::Count)> seconds{};
@@ -51,11 +66,14 @@ struct RunCounters {
   std::int64_t list_builds = 0;
   double contacts_sum = 0.0;       // sum over steps of the contact count (for the mean)
   long contacts_last = 0;
-  double max_overlap = 0.0;        // largest overlap / smaller radius seen in the current stage
+  double max_overlap = 0.0;        // largest overlap / smallest semi-axis seen in the current stage
   double max_overlap_settle = -1.0;  // ... during insertion and settling (once they ended here)
   double settle_end_time = -1.0;   // when settling ended (if in this process)
   double settle_end_ke = 0.0;      // mean kinetic energy per bulk particle then, in m g d
   bool settle_hit_max = false;
+  // Iterative pair kernels (sphere-spheroid, spheroid-spheroid) over this process's steps.
+  std::array<KernelCounters, kPairTypeCount> kernel{};
+  std::int64_t kernel_failure_first_step = -1;  // step of the first unconverged solve (-1: none)
 };
 
 class Simulation {
@@ -100,6 +118,7 @@ class Simulation {
   Predicted pred_;
   PairForces pair_forces_;
   PairIncidence incidence_;
+  PairClasses classes_;
   int farthest_fixed_ = -2;
   std::string failure_;  // -2: not known yet (fixed particles exist only after insertion)
   ParticleForces particle_forces_;

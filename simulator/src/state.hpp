@@ -4,6 +4,8 @@
 
 #include "model.hpp"
 
+#include <Eigen/Geometry>
+
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -23,6 +25,8 @@ struct Pair {
   std::int32_t i = 0, j = 0;
   Vec3 xi = Vec3::Zero();          // tangential spring (history), in the current tangent plane
   Vec3 f_prev = Vec3::Zero();      // previous step's non-elastic force on i (for entry/exit correction)
+  Vec3 warm = Vec3::Zero();        // spheroid pairs: the last midway point, in i's body frame
+  bool has_warm = false;           // (the kernel's warm start; false: start cold)
   bool in_contact = false;         // overlapping at the previous step
 };
 
@@ -37,6 +41,8 @@ struct State {
   std::vector<Vec3> a_prev;        // acceleration one step earlier (velocity predictor)
   std::vector<Vec3> alpha_prev;
   std::vector<Vec3> x_ref;         // fixed particles: position at wall angle 0; bulk: unused
+  std::vector<Eigen::Quaterniond> q;  // orientation, body -> world; integrated for spheroids only
+                                   // (spheres and wall particles keep the identity)
 
   int n_bulk = 0;
 

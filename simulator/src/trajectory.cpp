@@ -1,8 +1,8 @@
-// The trajectory file: HDF5, H5MD 1.1 where it has a place, schema version 1.0
+// The trajectory file: HDF5, H5MD 1.1 where it has a place, schema version 1.1
 // (docs/trajectory-format.md has the table; keep the two in step).
 //
 // Layout: /h5md (H5MD metadata), /tumbler (scene, run parameters, species), /particles/bulk and
-// /particles/wall (H5MD particle groups; bulk position/velocity/angular_velocity as H5MD
+// /particles/wall (H5MD particle groups; bulk position/velocity/angular_velocity/orientation as H5MD
 // time-dependent elements {step, time, value}), /observables/wall_angle and wall_omega (the
 // wall's rigid rotation per frame), /contacts (custom: flat rows plus per-frame offsets).
 //
@@ -84,12 +84,15 @@ struct ContactSeries {
 
 // Every extendable dataset of the file.
 struct Layout {
-  TimeSeries position, velocity, angular_velocity, wall_angle, wall_omega;
+  TimeSeries position, velocity, angular_velocity, orientation, wall_angle, wall_omega;
   ContactSeries contacts;
 
+  std::vector<TimeSeries*> elements() {
+    return {&position, &velocity, &angular_velocity, &orientation, &wall_angle, &wall_omega};
+  }
   std::vector<h5::Series*> per_frame() {
     std::vector<h5::Series*> v;
-    for (TimeSeries* e : {&position, &velocity, &angular_velocity, &wall_angle, &wall_omega})
+    for (TimeSeries* e : elements())
       for (h5::Series* s : {&e->step, &e->time, &e->value}) v.push_back(s);
     v.push_back(&contacts.step);
     v.push_back(&contacts.time);
@@ -139,16 +142,18 @@ void write_species(h5::Group& tumbler, const Model& m) {
   const auto ns = static_cast<hsize_t>(m.n_species());
   std::vector<std::string> name;
   std::vector<std::int32_t> shape, fixed;
-  std::vector<double> radius, semi, expo, mass, inertia, density;
+  std::vector<double> radius, semi, expo, mass, inertia, principal, density;
   for (const Species& s : m.species) {
     name.push_back(s.name);
     shape.push_back(static_cast<std::int32_t>(s.shape));
     fixed.push_back(s.fixed ? 1 : 0);
     radius.push_back(s.radius);
-    semi.insert(semi.end(), {s.radius, s.radius, s.radius});  // spheres
+    const Vec3 ax = s.axes(), in = s.principal_inertia();
+    semi.insert(semi.end(), {ax.x(), ax.y(), ax.z()});
     expo.insert(expo.end(), {2.0, 2.0});
     mass.push_back(s.mass);
     inertia.push_back(s.inertia);
+    principal.insert(principal.end(), {in.x(), in.y(), in.z()});
     density.push_back(s.density);
   }
   g.write("name", name);
@@ -158,6 +163,7 @@ void write_species(h5::Group& tumbler, const Model& m) {
   g.write("exponents", expo.data(), {ns, 2});
   g.write("mass", mass);
   g.write("inertia", inertia);
+  g.write("inertia_principal", principal.data(), {ns, 3});
   g.write("density", density);
   g.write("fixed", fixed);
 }
@@ -222,6 +228,7 @@ Layout create_series(h5::Group& root, hid_t real, hsize_t n_bulk) {
   return Layout{create_element(bulk, "position", real, {n_bulk, 3}),
                 create_element(bulk, "velocity", real, {n_bulk, 3}),
                 create_element(bulk, "angular_velocity", real, {n_bulk, 3}),
+                create_element(bulk, "orientation", real, {n_bulk, 4}),
                 create_element(obs, "wall_angle", TypeOf<double>::file(), {}),
                 create_element(obs, "wall_omega", TypeOf<double>::file(), {}),
                 ContactSeries{c.create_series("step", {TypeOf<std::int64_t>::file(), {}, kFrameChunk, false}),
@@ -238,6 +245,7 @@ Layout open_layout(const h5::Group& root, h5::ChunkCache cache) {
   return Layout{open_element(root, "particles/bulk/position", cache),
                 open_element(root, "particles/bulk/velocity", cache),
                 open_element(root, "particles/bulk/angular_velocity", cache),
+                open_element(root, "particles/bulk/orientation", cache),
                 open_element(root, "observables/wall_angle", cache),
                 open_element(root, "observables/wall_omega", cache),
                 ContactSeries{c.series("step", cache), c.series("time", cache), c.series("offset", cache),
@@ -316,6 +324,7 @@ struct TrajectoryWriter::Impl {
   std::int64_t frames = 0;
   std::int64_t rows = 0;   // contact rows written
   bool broken = false;     // a write failed half-way; the writer refuses further frames
+  std::vector<double> quat;  // scratch: one frame of orientations as [w, x, y, z]
 
   // Close and reopen the file (after a flush: nothing is dirty, so nothing is written but what a
   // flush writes) to drop the metadata cache.
@@ -508,9 +517,15 @@ void TrajectoryWriter::write_frame(const Model& model, const State& state,
   l.position.value.append(flat(state.x), 1);
   l.velocity.value.append(flat(state.v), 1);
   l.angular_velocity.value.append(flat(state.w), 1);
+  m.quat.resize(4 * static_cast<std::size_t>(m.n_bulk));
+  for (int p = 0; p < m.n_bulk; ++p) {  // [w, x, y, z]
+    const Eigen::Quaterniond& q = state.q[p];
+    m.quat[4 * p] = q.w(), m.quat[4 * p + 1] = q.x(), m.quat[4 * p + 2] = q.y(), m.quat[4 * p + 3] = q.z();
+  }
+  l.orientation.value.append(m.quat.data(), 1);
   l.wall_angle.value.append(state.wall_angle);
   l.wall_omega.value.append(state.wall_omega);
-  for (TimeSeries* e : {&l.position, &l.velocity, &l.angular_velocity, &l.wall_angle, &l.wall_omega}) {
+  for (TimeSeries* e : l.elements()) {
     e->step.append(state.step);
     e->time.append(state.time);
   }

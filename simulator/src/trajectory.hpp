@@ -14,7 +14,7 @@
 namespace tumbler {
 
 inline constexpr int kTrajectoryVersionMajor = 1;
-inline constexpr int kTrajectoryVersionMinor = 0;
+inline constexpr int kTrajectoryVersionMinor = 1;  // 1.1: orientations, spheroid species
 
 // One contact of a frame. i < j, i is a bulk particle, j bulk or fixed (wall).
 struct ContactRecord {
@@ -36,7 +36,8 @@ class TrajectoryWriter {
                                                   std::int64_t frames);
   ~TrajectoryWriter();
 
-  // Append one frame: bulk position, velocity, angular velocity; the wall angle; the contacts.
+  // Append one frame: bulk position, velocity, angular velocity, orientation; the wall angle; the
+  // contacts.
   void write_frame(const Model& model, const State& state, const std::vector<ContactRecord>& contacts);
   // Make everything written so far durable (H5Fflush).
   void flush();

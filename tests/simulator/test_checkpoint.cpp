@@ -60,6 +60,7 @@ State make_state(int n_bulk, int n_fixed, int n_pairs, std::uint64_t seed) {
     s.species[p] = p < n_bulk ? static_cast<int>(rng() % 3) : 3;
     for (auto* arr : {&s.x, &s.v, &s.w, &s.a, &s.alpha, &s.a_prev, &s.alpha_prev, &s.x_ref, &s.x_at_build})
       (*arr)[p] = random_vec();
+    s.q[p] = Eigen::Quaterniond(random_double(), random_double(), random_double(), random_double());
   }
   s.v[0] = Vec3(special(0), special(1), special(2));
   s.w[1] = Vec3(special(3), -special(2), special(5));
@@ -70,6 +71,8 @@ State make_state(int n_bulk, int n_fixed, int n_pairs, std::uint64_t seed) {
     p.xi = random_vec();
     p.f_prev = k == 0 ? Vec3(special(3), special(0), special(1)) : random_vec();
     p.in_contact = k % 3 != 0;
+    p.warm = random_vec();
+    p.has_warm = k % 2 == 0;
     s.pairs.push_back(p);
   }
   s.list_valid = n_pairs > 0;
@@ -116,6 +119,7 @@ void expect_identical(const State& a, const State& b) {
   expect_bits(a.alpha_prev, b.alpha_prev, "alpha_prev");
   expect_bits(a.x_ref, b.x_ref, "x_ref");
   expect_bits(a.x_at_build, b.x_at_build, "x_at_build");
+  expect_bits(a.q, b.q, "q");
   EXPECT_EQ(a.n_bulk, b.n_bulk);
   ASSERT_EQ(a.pairs.size(), b.pairs.size());
   for (std::size_t k = 0; k < a.pairs.size(); ++k) {
@@ -124,6 +128,8 @@ void expect_identical(const State& a, const State& b) {
     EXPECT_EQ(std::memcmp(a.pairs[k].xi.data(), b.pairs[k].xi.data(), sizeof(Vec3)), 0) << "xi " << k;
     EXPECT_EQ(std::memcmp(a.pairs[k].f_prev.data(), b.pairs[k].f_prev.data(), sizeof(Vec3)), 0) << "f_prev " << k;
     EXPECT_EQ(a.pairs[k].in_contact, b.pairs[k].in_contact);
+    EXPECT_EQ(std::memcmp(a.pairs[k].warm.data(), b.pairs[k].warm.data(), sizeof(Vec3)), 0) << "warm " << k;
+    EXPECT_EQ(a.pairs[k].has_warm, b.pairs[k].has_warm);
   }
   EXPECT_EQ(a.list_valid, b.list_valid);
   EXPECT_EQ(a.step, b.step);
@@ -139,7 +145,8 @@ void expect_identical(const State& a, const State& b) {
 TEST(Checkpoint, StateFieldsAreKnown) {
   // If this fails, State gained (or lost) a field: add it to kFields in checkpoint.cpp and to
   // expect_identical / make_state here, then update the size below.
-  EXPECT_EQ(sizeof(State), 368u);  // x86-64, libstdc++
+  EXPECT_EQ(sizeof(State), 392u);  // x86-64, libstdc++
+  EXPECT_EQ(sizeof(Pair), 88u);     // and Pair: add new members to the pair_member lines
 }
 
 TEST(Checkpoint, RoundTripsEveryFieldBitForBit) {

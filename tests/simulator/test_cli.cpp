@@ -225,7 +225,8 @@ TEST(Cli, SigkillLeavesReadableTrajectoryAndResumable) {
 TEST(Cli, SummaryHasTheDocumentedKeys) {
   const std::string s = slurp(reference_run() / "summary.json");
   for (const char* key : {"\"steps\"", "\"wall_seconds\"", "\"ms_per_step\"", "\"threads\"", "\"stage_seconds\"",
-                          "\"neighbour search\"", "\"contacts\"", "\"forces\"", "\"integration\"", "\"output\""})
+                          "\"neighbour search\"", "\"contacts sphere-sphere\"", "\"contacts sphere-spheroid\"",
+                          "\"contacts spheroid-spheroid\"", "\"pair_kernels\"", "\"iteration_histogram\"", "\"forces\"", "\"integration\"", "\"output\""})
     EXPECT_NE(s.find(key), std::string::npos) << key;
   EXPECT_NE(s.find("\"steps\": 6000"), std::string::npos) << s;  // 6.0 / (0.05 / 50)
 }

@@ -612,11 +612,31 @@ TEST(BadInput, MoreBoxRules) {
   expect_value_error("thin.toml", thin, "box.hi");
 }
 
-TEST(BadInput, SpheroidsAreNotSupportedYet) {
-  const std::string msg = error_of("ar.toml", "[drum]\naspect_ratio = 2.5\n");
-  expect_contains(msg, {"ar.toml", "drum.aspect_ratio = 2.5", "not supported yet", "allowed",
-                        "aspect_ratio = 1.0"});
-  expect_contains(error_of("ar2.toml", "", {{"drum.aspect_ratio", "2.5"}}), {"not supported yet"});
+TEST(DrumScene, SpheroidSpeciesFromAspectRatio) {
+  // Equal volume with the d = 1 spheres (so equal mass), a = AR^(2/3)/2 on the symmetry axis,
+  // b = c = AR^(-1/3)/2, principal moments of a solid ellipsoid.
+  for (double ar : {0.1, 0.5, 2.5, 4.0}) {
+    const Model m = parse_scene(builtin_drum_toml(), "<builtin:drum>", {{"drum.aspect_ratio", std::to_string(ar)}}).model;
+    const Species& s = m.species[1];
+    ASSERT_EQ(s.shape, Shape::Spheroid) << ar;
+    const double a = 0.5 * std::pow(ar, 2.0 / 3.0), b = 0.5 * std::pow(ar, -1.0 / 3.0);
+    EXPECT_NEAR(s.semi_axes.x(), a, 1e-14);
+    EXPECT_NEAR(s.semi_axes.y(), b, 1e-14);
+    EXPECT_NEAR(s.semi_axes.z(), b, 1e-14);
+    EXPECT_DOUBLE_EQ(s.radius, std::max(a, b));
+    EXPECT_NEAR(s.mass, m.species[0].mass, 1e-13);
+    EXPECT_NEAR(s.inertia_body.x(), 0.2 * s.mass * 2 * b * b, 1e-14);
+    EXPECT_NEAR(s.inertia_body.y(), 0.2 * s.mass * (a * a + b * b), 1e-14);
+    EXPECT_EQ(m.species[0].shape, Shape::Sphere);
+  }
+  // AR = 1: both constituents take the sphere path.
+  EXPECT_TRUE(parse_scene(builtin_drum_toml(), "<builtin:drum>").model.all_spheres());
+}
+
+TEST(BadInput, AspectRatioOutOfRange) {
+  const std::string msg = error_of("ar.toml", "[drum]\naspect_ratio = 5\n");
+  expect_contains(msg, {"ar.toml", "drum.aspect_ratio", "0.1", "4"});
+  expect_contains(error_of("ar2.toml", "", {{"drum.aspect_ratio", "0.05"}}), {"drum.aspect_ratio"});
 }
 
 // ---------------------------------------------------------------------------------------------

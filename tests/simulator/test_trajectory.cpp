@@ -90,6 +90,8 @@ void fill_state(State& s, int f, int tag = 0) {
     s.x[p] = vec(0, f, p, tag);
     s.v[p] = vec(1, f, p, tag);
     s.w[p] = vec(2, f, p, tag);
+    s.q[p] = Eigen::Quaterniond(value(3, f, p, 0, tag), value(3, f, p, 1, tag), value(3, f, p, 2, tag),
+                                value(3, f, p, 3, tag));  // any four numbers: written as they are
   }
   s.step = 1000 + 10 * f;
   s.time = value(7, f, 0, 0, tag);
@@ -159,7 +161,7 @@ TEST(Trajectory, WritesAndReadsBackEveryValueExactly) {
 
   TrajectoryInfo info = read_trajectory_info(path);
   EXPECT_EQ(info.version_major, 1);
-  EXPECT_EQ(info.version_minor, 0);
+  EXPECT_EQ(info.version_minor, 1);
   EXPECT_EQ(info.frames, 4);
   EXPECT_EQ(info.n_bulk, kBulk);
   EXPECT_EQ(info.n_fixed, kFixed);
@@ -173,12 +175,18 @@ TEST(Trajectory, WritesAndReadsBackEveryValueExactly) {
     ASSERT_EQ(x.size(), static_cast<std::size_t>(kBulk));
     std::vector<Vec3> v = read_rows3(root, "particles/bulk/velocity/value", f, 1);
     std::vector<Vec3> w = read_rows3(root, "particles/bulk/angular_velocity/value", f, 1);
+    std::vector<hsize_t> qd;
+    const std::vector<double> q = root.read<double>("particles/bulk/orientation/value", &qd);
+    ASSERT_EQ(qd, (std::vector<hsize_t>{4, static_cast<hsize_t>(kBulk), 4}));
     for (int p = 0; p < kBulk; ++p) {
       expect_same(x[p], vec(0, f, p));
       expect_same(v[p], vec(1, f, p));
       expect_same(w[p], vec(2, f, p));
+      for (int c = 0; c < 4; ++c)  // [w, x, y, z]
+        EXPECT_EQ(q[(static_cast<std::size_t>(f) * kBulk + p) * 4 + c], value(3, f, p, c)) << "orientation";
     }
     for (const char* e : {"particles/bulk/position", "particles/bulk/velocity", "particles/bulk/angular_velocity",
+                          "particles/bulk/orientation",
                           "observables/wall_angle", "observables/wall_omega", "contacts"}) {
       EXPECT_EQ(root.group(e).read<std::int64_t>("step").at(f), 1000 + 10 * f) << e;
       EXPECT_EQ(root.group(e).read<double>("time").at(f), value(7, f, 0, 0)) << e;
@@ -224,7 +232,7 @@ TEST(Trajectory, HasH5mdStructureAndRunMetadata) {
   }
 
   h5::Group t = root.group("tumbler");
-  EXPECT_EQ(t.attr_vector<std::int32_t>("format_version"), (std::vector<std::int32_t>{1, 0}));
+  EXPECT_EQ(t.attr_vector<std::int32_t>("format_version"), (std::vector<std::int32_t>{1, 1}));
   EXPECT_EQ(t.attr<std::uint64_t>("seed"), 12345u);
   EXPECT_EQ(t.attr_string("scene_path"), "scenes/test.toml");
   EXPECT_EQ(t.attr_string("scene_kind"), "drum");
@@ -248,6 +256,7 @@ TEST(Trajectory, HasH5mdStructureAndRunMetadata) {
   std::vector<hsize_t> d;
   EXPECT_EQ(sp.read<double>("semi_axes", &d), (std::vector<double>{0.5, 0.5, 0.5, 0.25, 0.25, 0.25}));
   EXPECT_EQ(d, (std::vector<hsize_t>{2, 3}));
+  EXPECT_EQ(sp.read<double>("inertia_principal", &d), (std::vector<double>{0.1, 0.1, 0.1, 0.0075, 0.0075, 0.0075}));
   EXPECT_EQ(sp.read<double>("exponents", &d), (std::vector<double>{2, 2, 2, 2}));
 
   EXPECT_EQ(root.read<std::int32_t>("particles/bulk/species"), (std::vector<std::int32_t>(kBulk, 0)));
@@ -268,7 +277,8 @@ TEST(Trajectory, SinglePrecisionValuesAreFloat32Rounded) {
   h5::File file = h5::File::open(path, h5::Access::Read);
   h5::Group root = file.root();
   for (const char* d : {"particles/bulk/position/value", "particles/bulk/velocity/value",
-                        "particles/bulk/angular_velocity/value", "contacts/point", "contacts/force"})
+                        "particles/bulk/angular_velocity/value", "particles/bulk/orientation/value",
+                        "contacts/point", "contacts/force"})
     EXPECT_EQ(root.dataset(d).element_size(), 4u) << d;
   EXPECT_EQ(root.dataset("observables/wall_angle/value").element_size(), 8u);
   for (int f = 0; f < 2; ++f) {
@@ -305,13 +315,15 @@ TEST(Trajectory, ContactsOffStillFramesTheContactGroup) {
   EXPECT_EQ(c.dataset("force").dims(), (std::vector<hsize_t>{0, 3}));
 }
 
-// The per-frame datasets of schema 1.0, as the format document lists them.
+// The per-frame datasets of schema 1.1, as the format document lists them.
 const std::vector<std::string> kPerFrame = {
     "particles/bulk/position/step",         "particles/bulk/position/time",
     "particles/bulk/position/value",        "particles/bulk/velocity/step",
     "particles/bulk/velocity/time",         "particles/bulk/velocity/value",
     "particles/bulk/angular_velocity/step", "particles/bulk/angular_velocity/time",
-    "particles/bulk/angular_velocity/value", "observables/wall_angle/step",
+    "particles/bulk/angular_velocity/value", "particles/bulk/orientation/step",
+    "particles/bulk/orientation/time",      "particles/bulk/orientation/value",
+    "observables/wall_angle/step",
     "observables/wall_angle/time",          "observables/wall_angle/value",
     "observables/wall_omega/step",          "observables/wall_omega/time",
     "observables/wall_omega/value",         "contacts/step",
