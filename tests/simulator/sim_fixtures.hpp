@@ -2,6 +2,7 @@
 #pragma once
 
 #include "model.hpp"
+#include "shape_inertia_fixture.hpp"
 #include "simulation.hpp"
 #include "state.hpp"
 
@@ -35,6 +36,22 @@ inline Species sphere(const std::string& name, double r, double mass, bool fixed
   return s;
 }
 
+// A spheroid of aspect ratio ar with the volume of a sphere of radius r (symmetry axis body x):
+// a = r ar^(2/3), b = c = r ar^(-1/3). AR = 1 gives a spheroid species shaped as a sphere.
+inline Species spheroid(const std::string& name, double ar, double r, double mass, bool fixed = false) {
+  Species s;
+  s.name = name;
+  s.shape = Shape::Spheroid;
+  const double a = r * std::cbrt(ar * ar), b = r / std::cbrt(ar);
+  s.semi_axes = Vec3(a, b, b);
+  s.radius = std::max(a, b);
+  s.mass = mass;
+  s.density = mass / (4.0 / 3.0 * std::numbers::pi * a * b * b);
+  s.inertia_body = spheroid_inertia(mass, a, b);
+  s.fixed = fixed;
+  return s;
+}
+
 // A box scene: `species`, one law for all pairs, no insertion or settling, run for run_time.
 inline Model box_model(std::vector<Species> species, const ContactLaw& law, double dt, Vec3 lo, Vec3 hi,
                        std::array<bool, 3> periodic, Vec3 gravity, double run_time) {
@@ -56,6 +73,7 @@ inline Model box_model(std::vector<Species> species, const ContactLaw& law, doub
 struct P {
   int species;
   Vec3 x, v = Vec3::Zero(), w = Vec3::Zero();
+  Eigen::Quaterniond q = Eigen::Quaterniond::Identity();
 };
 inline State make_state(const Model& m, const std::vector<P>& ps) {
   State s;
@@ -66,6 +84,7 @@ inline State make_state(const Model& m, const std::vector<P>& ps) {
     s.x[k] = s.x_ref[k] = ps[k].x;
     s.v[k] = ps[k].v;
     s.w[k] = ps[k].w;
+    s.q[k] = ps[k].q;
     if (!m.species[ps[k].species].fixed) ++nb;
   }
   s.n_bulk = nb;

@@ -1,0 +1,369 @@
+// Spheroids in the simulator against analytic results and conservation laws (issue 3):
+// head-on collisions along principal axes, torque-free precession, an elastic gas, a spheroid
+// coming to rest on a plane, and AR = 1 spheroids against spheres.
+#include "integrator.hpp"
+#include "neighbor.hpp"
+#include "pair_kernels.hpp"
+#include "rigid_body.hpp"
+#include "sim_fixtures.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+using namespace tumbler;
+using namespace tumbler::testing;
+
+namespace {
+
+using Quat = Eigen::Quaterniond;
+const Quat kIdentity = Quat::Identity();
+const Quat kSymAxisAlongY(Eigen::AngleAxisd(std::numbers::pi / 2, Vec3::UnitZ()));  // body x -> world y
+
+// ---- head-on collisions ------------------------------------------------------------------
+
+struct Collision {
+  double duration, restitution, spin;  // spin: largest |w| after (a central impact gives none)
+};
+
+// Body 0 moves at +v0 along x towards body 1 (at -v1, or fixed); D is the centre distance at first
+// touch (the sum of the extents along x, the bodies' axes being aligned with the world's). The
+// touch falls inside a step (phase), as in test_contact.cpp.
+Collision collide(const Model& m, int s0, int s1, const Quat& q0, const Quat& q1, double D, double v0,
+                  double v1, double phase) {
+  const bool fixed = m.species[s1].fixed;
+  const double gap0 = (3.0 + phase) * m.dt * (v0 + v1);
+  State s = make_state(m, {{s0, Vec3(-0.5 * (D + gap0), 0, 0), Vec3(v0, 0, 0), Vec3::Zero(), q0},
+                           {s1, Vec3(0.5 * (D + gap0), 0, 0), Vec3(-v1, 0, 0), Vec3::Zero(), q1}});
+  if (fixed) {
+    s.x[0].x() = -D - gap0;
+    s.x[1] = s.x_ref[1] = Vec3::Zero();
+  }
+  s.stage = Stage::Insert;
+  Simulation sim(m, s);
+  sim.advance_stage();
+  auto gap = [&] { return (sim.state().x[1] - sim.state().x[0]).norm() - D; };
+  auto rel = [&] { return sim.state().v[0].x() - sim.state().v[1].x(); };
+  const double u_in = rel(), t_touch = gap0 / u_in;
+  bool touched = false;
+  for (int k = 0; k < 100000; ++k) {
+    sim.step();
+    if (gap() < 0) touched = true;
+    if (touched && gap() > 0) {
+      sim.step();
+      const double u_out = rel();
+      const double t_sep = sim.state().time - gap() / (-u_out);
+      return {t_sep - t_touch, -u_out / u_in, std::max(sim.state().w[0].norm(), sim.state().w[1].norm())};
+    }
+  }
+  ADD_FAILURE() << "collision did not end";
+  return {};
+}
+
+double analytic_tc(const ContactLaw& l, double m_eff) {
+  const double eta = l.gamma_n / (2 * m_eff);
+  return std::numbers::pi / std::sqrt(l.kn / m_eff - eta * eta);
+}
+
+}  // namespace
+
+TEST(SpheroidCollision, HeadOnAlongPrincipalAxesMatchesAnalytic) {
+  const double tc = 0.05, ar = 2.5, r = 0.5;
+  const double a = r * std::cbrt(ar * ar), b = r / std::cbrt(ar);
+  for (double e : {0.5, 0.9}) {
+    const ContactLaw law = law_from(e, tc, 0.5, 0.5);
+    const Model m = box_model({spheroid("p", ar, r, 1.0), spheroid("q", ar, r, 1.0), sphere("wall", 0.5, 1.0, true)},
+                              law, tc / 50, Vec3(-5, -5, -5), Vec3(5, 5, 5), {false, false, false}, Vec3::Zero(), 10.0);
+    struct Case {
+      const char* name;
+      int s1;
+      Quat q0, q1;
+      double D;
+    };
+    const Case cases[] = {{"tip-tip", 1, kIdentity, kIdentity, 2 * a},
+                          {"side-side", 1, kSymAxisAlongY, kSymAxisAlongY, 2 * b},
+                          {"tip-side", 1, kIdentity, kSymAxisAlongY, a + b},
+                          {"tip-fixed sphere", 2, kIdentity, kIdentity, a + 0.5},
+                          {"side-fixed sphere", 2, kSymAxisAlongY, kIdentity, b + 0.5}};
+    for (const Case& c : cases) {
+      const bool fixed = c.s1 == 2;
+      const double m_eff = fixed ? 1.0 : 0.5;
+      // The law was built for m_eff = 0.5; with a fixed partner the analytic e and t_c follow
+      // from the same kn, gamma_n with m_eff = 1.
+      const double tc_ref = analytic_tc(law, m_eff);
+      const double e_ref = std::exp(-law.gamma_n / (2 * m_eff) * tc_ref);
+      double err_t = 0, err_e = 0, spin = 0;
+      for (double phase : {0.0, 0.29, 0.5, 0.83}) {
+        const Collision col = collide(m, 0, c.s1, c.q0, c.q1, c.D, 1.0, fixed ? 0.0 : 0.3, phase);
+        err_t = std::max(err_t, std::abs(col.duration / tc_ref - 1));
+        err_e = std::max(err_e, std::abs(col.restitution / e_ref - 1));
+        spin = std::max(spin, col.spin);
+      }
+      std::printf("e = %.1f %-18s: t_c error %.2e, e error %.2e, spin %.1e\n", e, c.name, err_t, err_e, spin);
+      EXPECT_LT(err_t, 1e-3) << c.name << " e = " << e;
+      EXPECT_LT(err_e, 1e-3) << c.name << " e = " << e;
+      EXPECT_LT(spin, 1e-9) << c.name;  // central impact: no torque
+    }
+  }
+}
+
+// ---- torque-free precession through the simulator's integrator ----------------------------
+
+TEST(SpheroidRotation, TorqueFreePrecessionAndConservationOver1e5Steps) {
+  const double ar = 2.5, r = 0.5, dt = 1e-3;
+  const Species sp = spheroid("top", ar, r, 1.0);
+  Model m = box_model({sp}, law_from(0.5, 0.05, 0.5, 0.5), dt, Vec3(-5, -5, -5), Vec3(5, 5, 5),
+                      {false, false, false}, Vec3::Zero(), 200.0);
+  const Quat q0(Eigen::AngleAxisd(0.4, Vec3::UnitY()));
+  const Vec3 w0 = q0 * Vec3(3.0, 0.7, 0.0);  // mostly about the symmetry axis, tilted
+  State s = make_state(m, {{0, Vec3::Zero(), Vec3::Zero(), w0, q0}});
+  Simulation sim(m, s);
+  sim.advance_stage();
+  const Vec3 I = sp.inertia_body;
+  const Vec3 L0 = angular_momentum(q0, I, w0);
+  const double E0 = kinetic_energy(m, sim.state());
+  const Vec3 l_hat = L0.normalized();
+  auto axis = [&] { return (sim.state().q[0] * Vec3::UnitX()).eval(); };
+  const Vec3 u = (axis() - axis().dot(l_hat) * l_hat).normalized(), v = l_hat.cross(u);
+  double phase = 0, last = 0, e_drift = 0, l_drift = 0;
+  const long steps = 100000;
+  for (long k = 0; k < steps; ++k) {
+    sim.step();
+    const Vec3 ax = axis();
+    const double ang = std::atan2(ax.dot(v), ax.dot(u));
+    double d = ang - last;
+    if (d > std::numbers::pi) d -= 2 * std::numbers::pi;
+    if (d < -std::numbers::pi) d += 2 * std::numbers::pi;
+    phase += d;
+    last = ang;
+    const State& st = sim.state();
+    e_drift = std::max(e_drift, std::abs(kinetic_energy(m, st) / E0 - 1));
+    l_drift = std::max(l_drift, (angular_momentum(st.q[0], I, st.w[0]) - L0).norm() / L0.norm());
+  }
+  // A symmetric top's axis precesses about L at |L| / I_perp.
+  const double expect = L0.norm() / I.y() * dt * steps;
+  const double err = std::abs(phase - expect) / expect;
+  std::printf("precession error %.2e, |dE/E| %.2e, |dL/L| %.2e\n", err, e_drift, l_drift);
+  EXPECT_LT(err, 1e-6);
+  EXPECT_LT(e_drift, 1e-6);
+  // L is conserved up to the round-off of turning w into L and back each step (measured 2.6e-16
+  // per step, so linear in the step count).
+  EXPECT_LT(l_drift, 1e-10);
+  EXPECT_NEAR(sim.state().q[0].norm(), 1.0, 1e-14);
+}
+
+// ---- elastic frictionless gas ---------------------------------------------------------------
+
+namespace {
+
+// Kinetic energy plus the elastic energy 1/2 kn delta^2 of every overlapping pair (brute force
+// over all pairs and the exact kernels).
+double total_energy(const Model& m, const State& s) {
+  double e = kinetic_energy(m, s);
+  for (int i = 0; i < s.n_bulk; ++i)
+    for (int j = i + 1; j < s.n(); ++j) {
+      const Species &si = m.species[s.species[i]], &sj = m.species[s.species[j]];
+      const Vec3 d = min_image(m.domain, s.x[i], s.x[j]);
+      if (d.norm() > si.radius + sj.radius) continue;
+      const double delta = pair_geometry(si, Pose{s.x[i], s.q[i]}, sj, Pose{s.x[i] + d, s.q[j]}).delta;
+      if (delta > 0) e += 0.5 * m.law(s.species[i], s.species[j]).kn * delta * delta;
+    }
+  return e;
+}
+
+struct GasResult {
+  double worst_energy_error;  // largest |E/E0 - 1|, sampled every 500 steps
+  double momentum_change;
+  long contact_steps;
+  std::uint64_t kernel_failures, kernel_calls;
+};
+
+GasResult spheroid_gas(double tc, int steps) {
+  const ContactLaw law = law_from(1.0, tc, 0.5, 0.0);
+  Model m = box_model({spheroid("prolate", 2.0, 0.5, 1.0), spheroid("oblate", 0.5, 0.5, 1.0), sphere("ball", 0.5, 1.0)},
+                      law, 0.05 / 50, Vec3(0, 0, 0), Vec3(7, 7, 7), {true, true, true}, Vec3::Zero(), 100.0);
+  m.schedule.insert_count = {30, 30, 30};
+  m.schedule.insert_speed = 1.0;
+  m.seed = 5;
+  Simulation sim(m, State{});
+  sim.advance_stage();
+  auto momentum = [&] {
+    Vec3 p = Vec3::Zero();
+    for (int i = 0; i < sim.state().n_bulk; ++i) p += m.species[sim.state().species[i]].mass * sim.state().v[i];
+    return p;
+  };
+  const double e0 = total_energy(sim.model(), sim.state());
+  const Vec3 p0 = momentum();
+  GasResult r{0.0, 0.0, 0, 0, 0};
+  for (int k = 1; k <= steps; ++k) {
+    sim.step();
+    r.contact_steps += sim.counters().contacts_last;
+    if (k % 500 == 0) r.worst_energy_error = std::max(r.worst_energy_error, std::abs(total_energy(sim.model(), sim.state()) / e0 - 1));
+  }
+  r.momentum_change = (momentum() - p0).norm();
+  const KernelCounters& ee = sim.counters().kernel[static_cast<int>(PairType::SpheroidSpheroid)];
+  r.kernel_failures = ee.failures;
+  r.kernel_calls = ee.calls;
+  return r;
+}
+
+}  // namespace
+
+// e = 1, mu = 0: a periodic box of prolate, oblate and spherical particles. Momentum is conserved
+// to round-off. Energy is not exactly: a spheroid contact's force (along the midway-point normal,
+// applied at the contact point) is not the gradient of the elastic energy 1/2 kn delta^2 when the
+// bodies are not spheres, so each collision gains or loses a little, in proportion to the overlap
+// (measured: the same with dt halved; about half with t_c / 4). The bound is on that random walk
+// over 5e4 steps, and the test shows it shrinks with stiffer contacts (docs/contact-geometry.md).
+TEST(SpheroidGas, ElasticFrictionlessConservesMomentumAndEnergyWithinBound) {
+  const GasResult soft = spheroid_gas(0.05, 50000), stiff = spheroid_gas(0.0125, 50000);
+  std::printf("spheroid gas, 5e4 steps: t_c = 0.05: worst |E/E0 - 1| %.2e, |dP| %.2e, contact-steps %ld; "
+              "t_c = 0.0125: %.2e\n",
+              soft.worst_energy_error, soft.momentum_change, soft.contact_steps, stiff.worst_energy_error);
+  EXPECT_GT(soft.contact_steps, 50000);
+  EXPECT_LT(soft.worst_energy_error, 2.5e-2);
+  EXPECT_LT(stiff.worst_energy_error, 2.5e-2);
+  EXPECT_LT(soft.momentum_change, 1e-11 * 90);
+  EXPECT_GT(soft.kernel_calls, 0u);
+  EXPECT_EQ(soft.kernel_failures, 0u);
+  EXPECT_EQ(stiff.kernel_failures, 0u);
+}
+
+namespace {
+
+// Largest |E_after / E_before - 1| over oblique elastic frictionless collisions of two prolate
+// spheroids (AR 2.5) in tilted orientations, at collision time tc and dt = tc / 50.
+double binary_energy_error(double tc) {
+  const ContactLaw law = law_from(1.0, tc, 0.5, 0.0);
+  const Model m = box_model({spheroid("p", 2.5, 0.5, 1.0)}, law, tc / 50, Vec3(-8, -8, -8), Vec3(8, 8, 8),
+                            {false, false, false}, Vec3::Zero(), 10.0);
+  double worst = 0;
+  for (int c = 0; c < 6; ++c) {
+    const Quat q0(Eigen::AngleAxisd(0.3 + 0.5 * c, Vec3(0.2, 1.0, 0.4).normalized()));
+    const Quat q1(Eigen::AngleAxisd(1.1 - 0.4 * c, Vec3(1.0, -0.3, 0.6).normalized()));
+    const double offset = 0.1 * c;  // impact parameter
+    State s = make_state(m, {{0, Vec3(-2, offset, 0.05 * c), Vec3(1, 0, 0), Vec3::Zero(), q0},
+                             {0, Vec3(2, 0, 0), Vec3(-1, 0, 0), Vec3::Zero(), q1}});
+    Simulation sim(m, s);
+    sim.advance_stage();
+    const double e0 = kinetic_energy(m, sim.state());
+    bool touched = false;
+    for (int k = 0; k < 400000; ++k) {
+      sim.step();
+      if (sim.counters().contacts_last > 0) touched = true;
+      if (touched && sim.counters().contacts_last == 0) break;
+    }
+    EXPECT_TRUE(touched) << c;
+    worst = std::max(worst, std::abs(kinetic_energy(m, sim.state()) / e0 - 1));
+  }
+  return worst;
+}
+
+}  // namespace
+
+// The energy error of a spheroid collision comes from the contact definition at finite overlap,
+// not from the time step: with contacts 16 times stiffer (t_c / 4, overlaps / 4) it drops about
+// fourfold.
+TEST(SpheroidGas, CollisionEnergyErrorShrinksWithOverlap) {
+  const double soft = binary_energy_error(0.05), stiff = binary_energy_error(0.0125);
+  std::printf("binary spheroid collisions: worst |dE/E| %.2e at t_c = 0.05, %.2e at t_c = 0.0125\n", soft, stiff);
+  EXPECT_LT(soft, 5e-2);        // measured 2.4e-2 (AR 2.5, the paper's stiffness)
+  EXPECT_LT(stiff, soft / 2.5);  // measured a factor 4.4: proportional to the overlap
+}
+
+// ---- a spheroid comes to rest on its flat side ---------------------------------------------
+
+namespace {
+
+struct Rest {
+  double axis_z;  // |z component| of the symmetry axis
+  double height;  // centre above the bed's top (z = bead radius)
+  double speed;   // |v| at the end
+};
+
+// Dropped with its symmetry axis `tilt` from the horizontal onto a bed of fixed beads (radius
+// 0.25, on a square grid of spacing 0.5, tops at z = 0.25), friction 0.5, e = 0.3.
+Rest drop_on_bed(double ar, double tilt_deg, double t_end) {
+  const double tc = 0.05, bead = 0.25;
+  const ContactLaw law = law_from(0.3, tc, 0.5, 0.5);
+  Model m = box_model({spheroid("body", ar, 0.5, 1.0), sphere("bead", bead, 1.0, true)}, law, tc / 50,
+                      Vec3(-6, -6, -6), Vec3(6, 6, 6), {false, false, false}, Vec3(0, 0, -1), t_end);
+  const Quat q(Eigen::AngleAxisd(-tilt_deg * std::numbers::pi / 180, Vec3::UnitY()) *
+               Eigen::AngleAxisd(0.3, Vec3::UnitZ()));
+  std::vector<P> ps{{0, Vec3(0.1, 0.2, 1.5 * m.species[0].radius + bead), Vec3::Zero(), Vec3::Zero(), q}};
+  for (int i = -7; i <= 7; ++i)
+    for (int j = -7; j <= 7; ++j) ps.push_back({1, Vec3(i * 2 * bead, j * 2 * bead, 0.0)});
+  Simulation sim(m, make_state(m, ps));
+  sim.advance_stage();
+  while (sim.state().time < t_end) sim.step();
+  const State& st = sim.state();
+  return {std::abs((st.q[0] * Vec3::UnitX()).z()), st.x[0].z() - bead, st.v[0].norm()};
+}
+
+}  // namespace
+
+TEST(SpheroidOnBed, ComesToRestLyingOnItsFlatSide) {
+  // Prolate (AR 2.5): ends with its symmetry axis near horizontal and its centre about b above
+  // the bed (standing on a tip it would be a = 0.92 up). Oblate (AR 0.4): axis near vertical,
+  // centre about a up (on its rim: b = 0.68). The beads let it nestle a little (a few degrees of
+  // tilt, a few hundredths lower). (On a perfectly smooth plane a prolate spheroid can rock or
+  // roll for a long time: pure rolling dissipates nothing in this contact model.)
+  const double r = 0.5;
+  for (double tilt : {20.0, 50.0, 70.0}) {
+    {
+      const double ar = 2.5, a = r * std::cbrt(ar * ar), b = r / std::cbrt(ar);
+      const Rest rest = drop_on_bed(ar, tilt, 20.0);
+      std::printf("prolate, tilt %2.0f: |axis_z| %.3f, height %.3f (b = %.3f, a = %.3f), speed %.1e\n", tilt,
+                  rest.axis_z, rest.height, b, a, rest.speed);
+      EXPECT_LT(rest.axis_z, 0.15) << tilt;
+      EXPECT_LT(rest.height, b + 0.02) << tilt;
+      EXPECT_LT(rest.speed, 0.05) << tilt;
+    }
+    {
+      const double ar = 0.4, a = r * std::cbrt(ar * ar), b = r / std::cbrt(ar);
+      const Rest rest = drop_on_bed(ar, tilt, 20.0);
+      std::printf("oblate,  tilt %2.0f: |axis_z| %.3f, height %.3f (a = %.3f, b = %.3f), speed %.1e\n", tilt,
+                  rest.axis_z, rest.height, a, b, rest.speed);
+      EXPECT_GT(rest.axis_z, 0.98) << tilt;
+      EXPECT_LT(rest.height, a + 0.02) << tilt;
+      EXPECT_LT(rest.speed, 0.01) << tilt;
+    }
+  }
+}
+
+// ---- AR = 1 spheroids behave like spheres -----------------------------------------------------
+
+TEST(SpheroidUnitAspect, BehavesLikeSphereToRoundOff) {
+  // Six frictional, damped particles fall on a fixed floor sphere and on each other with spin.
+  // Once as spheres, once as spheroid species of AR = 1 (the spheroid kernels, the rotation
+  // integrator with quaternions): the motion agrees to round-off.
+  const double tc = 0.05;
+  const ContactLaw law = law_from(0.5, tc, 0.5, 0.5);
+  auto run = [&](bool as_spheroid) {
+    const Species body = as_spheroid ? spheroid("b", 1.0, 0.5, 1.0) : sphere("b", 0.5, 1.0);
+    Model m = box_model({body, sphere("floor", 50.0, 1.0, true)}, law, tc / 50, Vec3(-3, -3, -1),
+                        Vec3(3, 3, 8), {false, false, false}, Vec3(0, 0, -1), 4.0);
+    std::vector<P> ps;
+    for (int k = 0; k < 6; ++k)
+      ps.push_back({0, Vec3(0.3 * (k % 3) - 0.3, 0.2 * (k % 2), 0.6 + 1.05 * k), Vec3(0.1 * k, -0.05 * k, 0),
+                    Vec3(0.5, -0.3 * k, 0.2)});
+    ps.push_back({1, Vec3(0, 0, -50)});
+    Simulation sim(m, make_state(m, ps));
+    sim.advance_stage();
+    while (sim.state().time < 4.0) sim.step();
+    return sim.state();
+  };
+  const State a = run(false), b = run(true);
+  double dx = 0, dv = 0, dw = 0;
+  for (int p = 0; p < a.n_bulk; ++p) {
+    dx = std::max(dx, (a.x[p] - b.x[p]).norm());
+    dv = std::max(dv, (a.v[p] - b.v[p]).norm());
+    dw = std::max(dw, (a.w[p] - b.w[p]).norm());
+  }
+  std::printf("AR = 1 spheroid vs sphere after 4000 steps: |dx| %.1e, |dv| %.1e, |dw| %.1e\n", dx, dv, dw);
+  EXPECT_LT(dx, 1e-10);
+  EXPECT_LT(dv, 1e-9);
+  EXPECT_LT(dw, 1e-9);
+  EXPECT_GT(a.w[0].norm(), 0.1);  // something happened: friction spun the particles
+}
