@@ -12,5 +12,6 @@ tumbler_add_test(test_rigid_body SOURCES simulator/test_rigid_body.cpp LIBS tumb
 tumbler_add_test(test_kernel_sphere_ellipsoid SOURCES simulator/test_kernel_sphere_ellipsoid.cpp LIBS tumbler_sim)
 tumbler_add_test(test_kernel_ellipsoid_ellipsoid SOURCES simulator/test_kernel_ellipsoid_ellipsoid.cpp LIBS tumbler_sim)
 tumbler_add_test(test_spheroid_dynamics SOURCES simulator/test_spheroid_dynamics.cpp LIBS tumbler_sim)
+tumbler_add_test(test_stress_spheroid_drum SOURCES simulator/test_stress_spheroid_drum.cpp LIBS tumbler_sim LABELS slow)
 add_subdirectory(cgtool)
 add_subdirectory(fit)

@@ -32,7 +32,7 @@ namespace tumbler {
 namespace {
 
 constexpr std::int32_t kCheckpointMajor = 1;
-constexpr std::int32_t kCheckpointMinor = 1;  // 1.1: orientations, pair warm starts
+constexpr std::int32_t kCheckpointMinor = 1;  // 1.1: orientations, pair warm starts, insertion rounds
 constexpr const char* kKind = "tumbler-checkpoint";
 
 static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 arrays are written as [n, 3] doubles");
@@ -188,6 +188,8 @@ const Field kFields[] = {
     member<&State::wall_omega>("wall_omega"),
     member<&State::frames_written>("frames_written"),
     member<&State::rng_state>("rng_state"),
+    member<&State::pending_insert>("pending_insert"),
+    member<&State::insert_rounds>("insert_rounds"),
 };
 
 // fsync a file or directory; failures to sync are reported, except on filesystems that cannot

@@ -35,16 +35,18 @@ Vec3 random_position(const Model& m, double r, std::mt19937_64& rng) {
 
 }  // namespace
 
-void insert_particles(const Model& model, State& state) {
+int insert_particles(const Model& model, State& state) {
   std::mt19937_64 rng(model.seed);
   if (!state.rng_state.empty()) {
     std::istringstream in(state.rng_state);
     in >> rng;
   }
-  const auto& counts = model.schedule.insert_count;
+  if (state.pending_insert.empty()) state.pending_insert = model.schedule.insert_count;
+  std::vector<int>& counts = state.pending_insert;
   int total = 0;
   for (int c : counts) total += c;
-  if (total == 0) return;
+  if (total == 0) return 0;
+  ++state.insert_rounds;
 
   std::vector<int> species;
   std::vector<Vec3> pos, vel;
@@ -54,20 +56,21 @@ void insert_particles(const Model& model, State& state) {
   std::vector<Eigen::Quaterniond> occ_q(state.q.begin(), state.q.end());
   std::vector<int> occ_s(state.species.begin(), state.species.end());
 
-  const long max_trials = 2000L * total + 100000L;
-  long trials = 0;
-  for (int s = 0; s < static_cast<int>(counts.size()); ++s) {
+  bool jammed = false;
+  std::vector<int> placed(counts.size(), 0);
+  for (int remaining = total; remaining > 0 && !jammed;) {
+    // The species of the next particle at random, in proportion to what is left of each, so the
+    // species arrive mixed (and a round that jams leaves a mix for the next).
+    long pick = static_cast<long>(uniform01(rng) * remaining);
+    int s = 0;
+    while (pick >= counts[s] - placed[s]) pick -= counts[s] - placed[s], ++s;
     const Species& sp = model.species[s];
     const double r = sp.radius;  // bounding radius
-    for (int c = 0; c < counts[s]; ++c) {
-      for (;;) {
-        if (++trials > max_trials) {
-          std::ostringstream msg;
-          msg << "insertion failed: placed " << pos.size() << " of " << total
-              << " particles without overlap in " << max_trials
-              << " trials; the domain is too full for random insertion (lower the particle counts "
-                 "or enlarge the drum/box)";
-          throw InsertionError(msg.str());
+    {
+      for (long failures = 0;; ++failures) {
+        if (failures == kRoundFailures) {
+          jammed = true;
+          break;
         }
         const Vec3 x = random_position(model, r, rng);
         // Spheroids get a uniformly random orientation (spheres draw nothing, so their sequence
@@ -90,10 +93,21 @@ void insert_particles(const Model& model, State& state) {
         occ_x.push_back(x);
         occ_q.push_back(q);
         occ_s.push_back(s);
+        ++placed[s];
+        --remaining;
         break;
       }
     }
   }
+  if (pos.empty()) {
+    std::ostringstream msg;
+    msg << "insertion failed: round " << state.insert_rounds << " placed none of the " << total
+        << " particles still to insert (" << kRoundFailures
+        << " random positions in a row overlapped); the domain is too full for random insertion "
+           "(lower the particle counts or enlarge the drum/box)";
+    throw InsertionError(msg.str());
+  }
+  for (std::size_t s = 0; s < counts.size(); ++s) counts[s] -= placed[s];
 
   // New order: explicit bulk, inserted bulk, fixed.
   State old = state;
@@ -105,6 +119,10 @@ void insert_particles(const Model& model, State& state) {
     state.v[dst] = old.v[src];
     state.w[dst] = old.w[src];
     state.q[dst] = old.q[src];
+    state.a[dst] = old.a[src];
+    state.alpha[dst] = old.alpha[src];
+    state.a_prev[dst] = old.a_prev[src];
+    state.alpha_prev[dst] = old.alpha_prev[src];
     state.x_ref[dst] = old.x_ref[src];
   };
   for (int p = 0; p < nb_old; ++p) place(p, p);
@@ -119,11 +137,22 @@ void insert_particles(const Model& model, State& state) {
   }
   for (int p = nb_old; p < old.n(); ++p) place(p + n_ins, p);
   state.n_bulk = nb_old + n_ins;
-  state.pairs.clear();
+  // New bulk particles are free: gravity only (the Simulation sets every acceleration after the
+  // first round). Fixed ids moved up by n_ins; the list (sorted by (i, j) still) keeps its history
+  // and is rebuilt at the next force evaluation.
+  for (int q = 0; q < n_ins; ++q) {
+    state.a[nb_old + q] = state.a_prev[nb_old + q] = model.gravity;
+    state.alpha[nb_old + q] = state.alpha_prev[nb_old + q] = Vec3::Zero();
+  }
+  for (Pair& pr : state.pairs)
+    if (pr.j >= nb_old) pr.j += n_ins;
   state.list_valid = false;
   std::ostringstream out;
   out << rng;
   state.rng_state = out.str();
+  int left = 0;
+  for (int c : counts) left += c;
+  return left;
 }
 
 }  // namespace tumbler

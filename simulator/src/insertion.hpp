@@ -20,6 +20,17 @@ class InsertionError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-void insert_particles(const Model& model, State& state);
+// Pouring in rounds. One call is one round: it places the particles still pending
+// (State::pending_insert, initialised from the schedule on the first call) one at a time, each
+// at random positions until one fits, and ends the round when all are placed or
+// kRoundFailures trials in a row have failed (the free space is used up: random sequential
+// addition of flat or long spheroids jams at lower packing than the drum's fill). The caller
+// lets the placed particles fall for kRoundInterval and calls again. A round that places
+// nothing throws InsertionError (nothing will make room: the domain is too full). Returns the
+// number of particles still pending. Existing particles keep their ids and contact history;
+// fixed particles' ids move up by the number placed.
+inline constexpr long kRoundFailures = 20000;
+inline constexpr double kRoundInterval = 2.0;  // time units between rounds (a grain falls 2 d)
+int insert_particles(const Model& model, State& state);
 
 }  // namespace tumbler

@@ -126,15 +126,23 @@ Stage Simulation::advance_stage() {
   for (;;) {
     const double t_stage = state_.time - state_.stage_start_time;
     switch (state_.stage) {
-      case Stage::Insert:
-        insert_particles(model_, state_);
+      case Stage::Insert: {
+        // Rounds of pouring (insertion.hpp): the first now, the next every kRoundInterval while
+        // the particles placed so far fall, until none is pending.
+        const bool first = state_.insert_rounds == 0;
+        if (!first && t_stage < kRoundInterval * state_.insert_rounds) return state_.stage;
+        const int left = insert_particles(model_, state_);
         farthest_fixed_ = -2;  // ids of fixed particles moved
-        state_.stage = s.settle_max_time > 0.0 ? Stage::Settle : Stage::Run;
-        state_.stage_start_time = state_.time;
-        state_.wall_omega = state_.stage == Stage::Run ? model_.wall.omega : 0.0;
-        state_.wall_angle = 0.0;
-        prime_forces();
+        if (left == 0) {
+          state_.stage = s.settle_max_time > 0.0 ? Stage::Settle : Stage::Run;
+          state_.stage_start_time = state_.time;
+          state_.wall_omega = state_.stage == Stage::Run ? model_.wall.omega : 0.0;
+          state_.wall_angle = 0.0;
+        }
+        if (first) prime_forces();  // later rounds add free particles only (insertion.cpp)
+        if (left > 0) return state_.stage;
         continue;
+      }
       case Stage::Settle: {
         // Check every 100 steps (the kinetic energy is a sum over the bulk).
         if (state_.step % 100 != 0) return state_.stage;

@@ -64,6 +64,10 @@ struct State {
 
   // random generator state (std::mt19937_64 serialised), used by insertion
   std::string rng_state;
+  // insertion in rounds (insertion.hpp): particles still to place per species ([n_species]; empty
+  // before the first round) and the rounds done
+  std::vector<int> pending_insert;
+  int insert_rounds = 0;
 
   int n() const { return static_cast<int>(x.size()); }
   void resize(int n);

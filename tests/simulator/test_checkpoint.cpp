@@ -76,6 +76,8 @@ State make_state(int n_bulk, int n_fixed, int n_pairs, std::uint64_t seed) {
     s.pairs.push_back(p);
   }
   s.list_valid = n_pairs > 0;
+  s.pending_insert = {static_cast<int>(rng() % 100), 0, static_cast<int>(rng() % 7)};
+  s.insert_rounds = static_cast<int>(rng() % 5);
   s.step = 123456789012LL;
   s.time = random_double();
   s.stage = Stage::Run;
@@ -140,12 +142,14 @@ void expect_identical(const State& a, const State& b) {
   expect_bits(a.wall_omega, b.wall_omega, "wall_omega");
   EXPECT_EQ(a.frames_written, b.frames_written);
   EXPECT_EQ(a.rng_state, b.rng_state);
+  EXPECT_EQ(a.pending_insert, b.pending_insert);
+  EXPECT_EQ(a.insert_rounds, b.insert_rounds);
 }
 
 TEST(Checkpoint, StateFieldsAreKnown) {
   // If this fails, State gained (or lost) a field: add it to kFields in checkpoint.cpp and to
   // expect_identical / make_state here, then update the size below.
-  EXPECT_EQ(sizeof(State), 392u);  // x86-64, libstdc++
+  EXPECT_EQ(sizeof(State), 424u);  // x86-64, libstdc++
   EXPECT_EQ(sizeof(Pair), 88u);     // and Pair: add new members to the pair_member lines
 }
 

@@ -47,6 +47,71 @@ TEST(Drum, InsertionPlacesEveryParticleInsideWithoutOverlap) {
     }
 }
 
+namespace {
+
+// Inside test of a body (sphere or spheroid) at pose (x, q): the implicit function < 1.
+bool inside(const Species& s, const Vec3& x, const Eigen::Quaterniond& q, const Vec3& p) {
+  const Vec3 y = q.conjugate() * (p - x);
+  const Vec3 ax = s.is_sphere() ? Vec3::Constant(s.radius) : s.semi_axes;
+  return y.cwiseQuotient(ax).squaredNorm() < 1.0;
+}
+
+}  // namespace
+
+// Spheroids of the most extreme aspect ratios, as dense as the paper's drum (R = 6, 150 + 150:
+// 38 % of the space a disc's centre can reach at AR 0.1, against 30 % in the paper's). Random
+// sequential addition jams below this fill for flat and long bodies, so the drum is filled in
+// rounds of pouring: every particle gets placed, with a unit, uniformly random orientation, and
+// no particle is placed overlapping another. The overlap check is independent of the kernels the
+// insertion uses: 600 points on each new body's surface, none inside a neighbour.
+TEST(Drum, PoursSpheroidsWithoutOverlapAtExtremeAspectRatios) {
+  for (const char* ar : {"0.1", "4"}) {
+    const Scene sc = parse_scene(builtin_drum_toml(), "<builtin:drum>",
+                                 {{"drum.aspect_ratio", ar}, {"drum.radius", "6"}, {"drum.n_spheres", "150"},
+                                  {"drum.n_spheroids", "150"}});
+    Simulation sim(sc.model, sc.initial);
+    sim.advance_stage();
+    int checked_up_to = 0, spheroids = 0;
+    long checked = 0;
+    Vec3 mean_abs_axis = Vec3::Zero();  // of the spheroids as placed
+    for (int step = 0; step < 200000; ++step) {
+      const State& s = sim.state();
+      for (int i = checked_up_to; i < s.n_bulk; ++i) {  // the particles of the last round
+        const Species& si = sc.model.species[s.species[i]];
+        const Vec3 ai = si.is_sphere() ? Vec3::Constant(si.radius) : si.semi_axes;
+        EXPECT_NEAR(s.q[i].norm(), 1.0, 1e-12);
+        if (s.species[i] == 1) ++spheroids, mean_abs_axis += (s.q[i] * Vec3::UnitX()).cwiseAbs();
+        for (int j = 0; j < s.n(); ++j) {
+          if (j == i) continue;
+          const Species& sj = sc.model.species[s.species[j]];
+          const Vec3 d = min_image(sc.model.domain, s.x[i], s.x[j]);
+          if (d.norm() >= si.radius + sj.radius) continue;
+          ++checked;
+          for (int u = 0; u < 20; ++u)
+            for (int v = 0; v < 30; ++v) {
+              const double th = std::numbers::pi * (u + 0.5) / 20, ph = 2 * std::numbers::pi * v / 30;
+              const Vec3 body(ai.x() * std::cos(th), ai.y() * std::sin(th) * std::cos(ph),
+                              ai.z() * std::sin(th) * std::sin(ph));
+              ASSERT_FALSE(inside(sj, s.x[i] + d, s.q[j], s.x[i] + s.q[i] * body)) << ar << ": " << i << " " << j;
+            }
+        }
+      }
+      checked_up_to = s.n_bulk;
+      if (s.stage != Stage::Insert) break;
+      sim.step();
+      sim.advance_stage();
+    }
+    const State& s = sim.state();
+    ASSERT_NE(s.stage, Stage::Insert) << ar;
+    EXPECT_EQ(s.n_bulk, 300);
+    std::printf("AR %s: %d rounds of pouring, %ld close pairs checked\n", ar, s.insert_rounds, checked);
+    EXPECT_GT(checked, 100) << ar;  // bounding spheres meet often: the exact test did the work
+    EXPECT_EQ(spheroids, 150);
+    // Uniform orientations: E|u_k| = 1/2, standard error 0.29 / sqrt(150) = 0.024.
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(mean_abs_axis[k] / spheroids, 0.5, 0.075) << ar;
+  }
+}
+
 TEST(Drum, InsertionDependsOnTheSeedOnly) {
   const Scene a = small_drum("5"), b = small_drum("5"), c = small_drum("6");
   State sa = a.initial, sb = b.initial, sc = c.initial;
