@@ -1,0 +1,50 @@
+// The coarse-graining run, top to bottom (one stage per function, a timer per stage):
+//   open and check the trajectory → resolve options → plan the frames (window, stride, time
+//   blocks, half rotations) → stream batches of frames: read, then scatter particles and contact
+//   branches onto the grid (frames of a batch in parallel, thread-private sums) → sum the time
+//   segments into the whole window, each block and each half rotation → derive fields → S.
+// Memory: a batch of frames plus one set of sums per time segment (blocks + half rotations)
+// and per thread; nothing grows with the number of frames.
+#pragma once
+
+#include "accumulate.hpp"
+#include "derive.hpp"
+#include "grid.hpp"
+#include "options.hpp"
+
+#include <map>
+#include <string>
+#include <vector>
+
+namespace tumbler::cg {
+
+struct HalfRotation {
+  double t_start = 0, t_end = 0;  // first and last frame time
+  std::int64_t frames = 0;
+  double S = 0, M = 0;
+};
+
+struct RunResult {
+  std::string input;
+  Options options;
+  Resolved resolved;
+  std::string options_toml;
+  Grid grid;
+  Constituents constituents;
+  Vec3 gravity{};
+  Needs needs;
+  Fields total;
+  std::vector<Fields> blocks;
+  std::vector<HalfRotation> halves;
+  double S_mean = 0, S_sem = 0;
+  std::int64_t frames = 0;
+  int threads = 1;
+  double seconds = 0;
+  std::map<std::string, double> stage_seconds;  // read, particles, contacts (thread-seconds), derive, ...
+  std::vector<std::string> notes;               // warnings printed to stderr
+};
+
+// Runs the coarse graining; throws InputError for unusable input.
+RunResult coarse_grain(const std::string& input, const Options& options, int threads, bool progress);
+
+}  // namespace tumbler::cg
