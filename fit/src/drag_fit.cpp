@@ -9,6 +9,7 @@
 #include <memory>
 #include <numeric>
 #include <random>
+#include <unistd.h>
 #include <stdexcept>
 
 namespace tumbler::fit {
@@ -281,6 +282,7 @@ BootstrapResult bootstrap_blocks(const FieldsData& d, int replicates, std::uint6
   std::uniform_int_distribution<int> pick(0, d.block_count - 1);
   std::vector<double> cs;
   std::vector<int> draw(d.block_count);
+  progress = progress && isatty(STDERR_FILENO);  // a progress line for people, not for logs
   for (int r = 0; r < replicates; ++r) {
     for (int& v : draw) v = pick(rng);
     try {

@@ -190,6 +190,7 @@ std::string File::attr_string(const std::string& object, const std::string& attr
     char* s = nullptr;
     Type mt(H5Tcopy(H5T_C_S1));
     H5Tset_size(mt.get(), H5T_VARIABLE);
+    H5Tset_cset(mt.get(), H5Tget_cset(ft.get()));  // HDF5 does not convert between ASCII and UTF-8
     if (H5Aread(a.get(), mt.get(), &s) < 0) fail("cannot read attribute '" + object + "@" + attr + "'");
     std::string out = s ? s : "";
     H5free_memory(s);
@@ -197,7 +198,7 @@ std::string File::attr_string(const std::string& object, const std::string& attr
   }
   const std::size_t size = H5Tget_size(ft.get());
   std::vector<char> buf(size + 1, '\0');
-  Type mt = utf8_type(size);
+  Type mt(H5Tcopy(ft.get()));
   if (H5Aread(a.get(), mt.get(), buf.data()) < 0) fail("cannot read attribute '" + object + "@" + attr + "'");
   return std::string(buf.data());
 }
