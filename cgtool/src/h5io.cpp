@@ -355,6 +355,15 @@ void Writer::write(const std::string& dataset, const std::string& text) {
   write_raw(dataset, t.get(), t.get(), buf.data(), {});
 }
 
+void Writer::write(const std::string& dataset, const std::vector<std::string>& texts) {
+  std::size_t size = 1;
+  for (const auto& t : texts) size = std::max(size, t.size());
+  TypeH t = string_type(size);
+  std::vector<char> buf(std::max<std::size_t>(size * texts.size(), 1), '\0');
+  for (std::size_t k = 0; k < texts.size(); ++k) std::copy(texts[k].begin(), texts[k].end(), buf.begin() + k * size);
+  write_raw(dataset, t.get(), t.get(), buf.data(), {texts.size()});
+}
+
 void Writer::attr_raw(const std::string& object, const std::string& name, hid_t ftype, hid_t mtype,
                       const void* data, hsize_t n, bool scalar) {
   if (object != "/") group(object);
@@ -377,6 +386,15 @@ void Writer::attr(const std::string& object, const std::string& name, const std:
   std::vector<char> buf(std::max<std::size_t>(v.size(), 1), '\0');
   std::copy(v.begin(), v.end(), buf.begin());
   attr_raw(object, name, t.get(), t.get(), buf.data(), 1, true);
+}
+
+void Writer::attr(const std::string& object, const std::string& name, const std::vector<std::string>& v) {
+  std::size_t size = 1;
+  for (const auto& t : v) size = std::max(size, t.size());
+  TypeH t = string_type(size);
+  std::vector<char> buf(std::max<std::size_t>(size * v.size(), 1), '\0');
+  for (std::size_t k = 0; k < v.size(); ++k) std::copy(v[k].begin(), v[k].end(), buf.begin() + k * size);
+  attr_raw(object, name, t.get(), t.get(), buf.data(), v.size(), false);
 }
 
 }  // namespace tumbler::cg::h5io

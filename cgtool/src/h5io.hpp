@@ -126,6 +126,7 @@ class Writer {
   void write(const std::string& dataset, const double* data, const std::vector<hsize_t>& dims);
   void write(const std::string& dataset, const std::int32_t* data, const std::vector<hsize_t>& dims);
   void write(const std::string& dataset, const std::string& text);
+  void write(const std::string& dataset, const std::vector<std::string>& texts);  // 1-D, fixed length
   void attr(const std::string& object, const std::string& name, const std::vector<double>& v);
   void attr(const std::string& object, const std::string& name, const std::vector<std::int32_t>& v);
   void attr(const std::string& object, const std::string& name, double v) { attr(object, name, std::vector<double>{v}); }
@@ -133,6 +134,7 @@ class Writer {
     attr(object, name, std::vector<std::int32_t>{v});
   }
   void attr(const std::string& object, const std::string& name, const std::string& v);
+  void attr(const std::string& object, const std::string& name, const std::vector<std::string>& v);
   void group(const std::string& path);
 
  private:

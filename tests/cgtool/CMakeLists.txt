@@ -1,3 +1,4 @@
 # cgtool tests (issue 4). Unit: kernels, accumulation, derived fields on synthetic data.
 # Integration: tumbler-cg and tumbler-sim executables on small scenes (seconds).
 tumbler_add_test(test_cg_kernel SOURCES test_kernel.cpp LIBS tumbler_cg)
+tumbler_add_test(test_cg_fields SOURCES test_fields.cpp synthetic.cpp LIBS tumbler_cg)
