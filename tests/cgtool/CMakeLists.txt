@@ -2,3 +2,4 @@
 # Integration: tumbler-cg and tumbler-sim executables on small scenes (seconds).
 tumbler_add_test(test_cg_kernel SOURCES test_kernel.cpp LIBS tumbler_cg)
 tumbler_add_test(test_cg_fields SOURCES test_fields.cpp synthetic.cpp LIBS tumbler_cg)
+tumbler_add_test(test_cg_derived SOURCES test_derived.cpp LIBS tumbler_cg)
