@@ -89,19 +89,19 @@ SIM_THREADS ?= $(JOBS)
 preset_of = $(if $(filter %-smoke,$1),smoke,paper)
 ar_of = $(patsubst %-smoke,%,$1)
 
-# CG options: each CG_* variable maps to one tumbler-cg key; the ones given name the folder.
-CG_BLOCKS ?= 10
-CG_CONFIG ?=
+# CG options: pipeline/cg.toml (CG_CONFIG), then each CG_* variable overrides one tumbler-cg key;
+# the variables given (and another CG_CONFIG) name the folder, e.g. cg-width0.5/.
+CG_DEFAULT_CONFIG := pipeline/cg.toml
+CG_CONFIG ?= $(CG_DEFAULT_CONFIG)
 CG_VARS := CG_T_START:window.t_start CG_T_END:window.t_end CG_STRIDE:stride CG_NX:grid.nx \
            CG_NZ:grid.nz CG_KERNEL:kernel.type CG_WIDTH:kernel.width CG_COORDINATES:coordinates \
-           CG_FIELDS:fields
+           CG_FIELDS:fields CG_BLOCKS:blocks
 cg_var = $(word 1,$(subst :, ,$1))
 cg_key = $(word 2,$(subst :, ,$1))
-CG_ARGS := $(foreach v,$(CG_VARS),$(if $($(call cg_var,$v)),--set $(call cg_key,$v)=$($(call cg_var,$v)))) \
-           --set blocks=$(CG_BLOCKS) $(if $(CG_CONFIG),-c $(CG_CONFIG))
+CG_ARGS := -c $(CG_CONFIG) $(foreach v,$(CG_VARS),$(if $($(call cg_var,$v)),--set $(call cg_key,$v)=$($(call cg_var,$v))))
 tag_word = $(shell echo '$(subst CG_,,$(call cg_var,$1))$($(call cg_var,$1))' | tr 'A-Z,/' 'a-z+_' | tr -d "_ '\"")
 CG_TAG := $(subst $(eval) ,-,$(strip $(foreach v,$(CG_VARS),$(if $($(call cg_var,$v)),$(call tag_word,$v))) \
-          $(if $(filter-out 10,$(CG_BLOCKS)),blocks$(CG_BLOCKS)) $(if $(CG_CONFIG),$(basename $(notdir $(CG_CONFIG))))))
+          $(if $(filter-out $(CG_DEFAULT_CONFIG),$(CG_CONFIG)),$(basename $(notdir $(CG_CONFIG))))))
 CG_NAME := cg$(if $(CG_TAG),-$(CG_TAG))
 FIT_NAME := fit$(if $(CG_TAG),-$(CG_TAG))
 REPORT_NAME := report$(if $(CG_TAG),-$(CG_TAG))
@@ -124,13 +124,15 @@ first_goal := $(firstword $(foreach s,$(STAGES),$(filter $s,$(MAKECMDGOALS))))
 FROZEN := $(if $(filter cg,$(first_goal)),sim,$(if $(filter fit,$(first_goal)),sim cg,$(if $(filter report,$(first_goal)),sim cg fit)))
 frozen = $(filter $1,$(FROZEN))
 define missing_stage
-	@test -e $@ || { echo "pipeline: $@ is missing; run 'make pipeline AR=$(call ar_of,$*)$(if $(filter %-smoke,$*), PRESET=smoke)' first" >&2; exit 2; }
+	@test -e $@ || { echo "pipeline: $@ is missing; run the earlier stages first: make pipeline AR=$(call ar_of,$*)$(if $(filter %-smoke,$*), PRESET=smoke)$(if $(CG_TAG), with the same CG_* options)" >&2; exit 2; }
 endef
 
 # The binaries, each built on demand; flock keeps two builds (make -j) out of one build folder at
-# the same time. A no-op build prints nothing, so an up-to-date pipeline run is silent.
+# the same time, and the build runs outside this make's job server. A no-op build prints nothing,
+# so an up-to-date pipeline run is silent.
 $(SIM_BIN) $(CG_BIN) $(FIT_BIN): FORCE | $(BUILD)/CMakeCache.txt
-	@flock $(BUILD)/.pipeline-build.lock cmake --build $(BUILD) --target $(notdir $@) -j $(JOBS) \
+	@flock $(BUILD)/.pipeline-build.lock env -u MAKEFLAGS -u MFLAGS -u MAKELEVEL \
+	  cmake --build $(BUILD) --target $(notdir $@) -j $(JOBS) 2>&1 \
 	  | { grep -v -E '^\[ *[0-9]+%\] Built target|^g?make(\[[0-9]+\])?: ' || true; }
 
 # Option stamps: rewritten only when their content changes, so make's time stamps see changes.

@@ -44,10 +44,16 @@ def nan(v):
     return np.nan if v is None else v
 
 
+def err(values):
+    """Error bars, or None when none is known (matplotlib 3.6 fails on all-NaN error bars)."""
+    a = np.array([nan(v) for v in values], dtype=float)
+    return a if np.isfinite(a).any() else None
+
+
 def figures(rows, out):
     ar = np.array([r["AR"] for r in rows])
     fig, ax = plt.subplots(figsize=(5, 3.6))
-    ax.errorbar(ar, [r["S"] for r in rows], yerr=[r["S_sem"] for r in rows], fmt="o-", capsize=3)
+    ax.errorbar(ar, [r["S"] for r in rows], yerr=err(r["S_sem"] for r in rows), fmt="o-", capsize=3)
     ax.axhline(0, color="0.5", lw=0.7)
     ax.axvline(1, color="0.8", lw=0.7, ls=":")
     ax.set_xlabel("AR")
@@ -77,9 +83,9 @@ def figures(rows, out):
 
     fig, ax = plt.subplots(figsize=(5, 3.6))
     c = np.array([r["c"] for r in rows])
-    ax.errorbar(ar - 0.02, c, yerr=[nan(r["sigma_c_covariance"]) for r in rows], fmt="o", capsize=3,
+    ax.errorbar(ar - 0.02, c, yerr=err(r["sigma_c_covariance"] for r in rows), fmt="o", capsize=3,
                 label="σ: Ceres covariance")
-    ax.errorbar(ar + 0.02, c, yerr=[nan(r["sigma_c_bootstrap"]) for r in rows], fmt="s", capsize=3,
+    ax.errorbar(ar + 0.02, c, yerr=err(r["sigma_c_bootstrap"] for r in rows), fmt="s", capsize=3,
                 label="σ: bootstrap over time blocks")
     ax.set_xlabel("AR")
     ax.set_ylabel("drag coefficient c")
