@@ -206,8 +206,8 @@ FitResult fit_drag(const std::vector<Sample>& s, int nc, const FitOptions& opt) 
   res.converged = sol.summary.termination_type == ceres::CONVERGENCE;
   res.termination = sol.summary.message;
   if (!res.converged) res.warnings.push_back("Ceres did not converge: " + sol.summary.message);
-  if (c < 1e-8 * std::fabs(res.c_ols) || !std::isfinite(c))
-    res.warnings.push_back("c ran to its lower limit 0 (the data favour c <= 0)");
+  res.at_bound = !(res.c_ols > 0) || c < 1e-8 * res.c_ols;
+  if (res.at_bound) res.warnings.push_back("c ran to its lower limit 0 (the data favour c <= 0)");
 
   double ss_res = 0, sy = 0, syy = 0;
   for (const Sample& q : s) {
@@ -287,8 +287,14 @@ BootstrapResult bootstrap_blocks(const FieldsData& d, int replicates, std::uint6
     for (int& v : draw) v = pick(rng);
     try {
       const FitResult f = fit_drag(block_samples(d, draw), static_cast<int>(d.window.constituents.size()), o);
-      if (std::isfinite(f.c) && f.converged) cs.push_back(f.c);
-      else ++b.failed;
+      if (f.at_bound) {
+        cs.push_back(0.0);
+        ++b.at_zero;
+      } else if (std::isfinite(f.c) && f.converged) {
+        cs.push_back(f.c);
+      } else {
+        ++b.failed;
+      }
     } catch (const std::runtime_error&) {
       ++b.failed;
     }

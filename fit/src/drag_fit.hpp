@@ -62,6 +62,7 @@ struct FitResult {
   std::size_t n_samples = 0;
   int iterations = 0;
   bool converged = false;
+  bool at_bound = false;               // the data favour c <= 0: the estimate over c > 0 is c -> 0
   std::string termination;             // Ceres' termination message
   std::vector<std::string> warnings;
 };
@@ -74,13 +75,15 @@ struct BootstrapResult {
   bool done = false;
   std::string note;          // why not, when not done
   int replicates = 0, failed = 0, blocks = 0;
+  int at_zero = 0;           // replicates whose data favour c <= 0 (counted as c = 0)
   std::uint64_t seed = 0;
   double sigma_c = 0.0;      // standard deviation of the replicate c's
   double mean_c = 0.0, p16 = 0.0, p84 = 0.0;
 };
 
 // Resamples the time blocks with replacement (blocks@count draws, uniform, std::mt19937_64 seeded
-// with `seed`), averages each field over the drawn blocks and refits; needs ≥ 2 blocks.
+// with `seed`), averages each field over the drawn blocks and refits; needs ≥ 2 blocks. A
+// replicate whose data favour c <= 0 enters as c = 0, the constrained estimate (`at_zero`).
 BootstrapResult bootstrap_blocks(const FieldsData& d, int replicates, std::uint64_t seed, const FitOptions& opt,
                                  bool progress);
 

@@ -24,6 +24,7 @@ nlohmann::json bootstrap_json(const BootstrapResult& b) {
   j["method"] = "resample the time blocks with replacement, average the block fields, refit";
   if (b.done) {
     j["failed"] = b.failed;
+    j["at_zero"] = b.at_zero;
     j["c_mean"] = num(b.mean_c);
     j["c_p16"] = num(b.p16);
     j["c_p84"] = num(b.p84);
@@ -66,6 +67,7 @@ void write_fit_json(const std::string& path, const FitRun& run) {
   j["momentum_check_at"] = run.momentum.points ? point_label(d, run.momentum.at_point) : "";
   j["momentum_check_tolerance"] = kMomentumTolerance;
   j["momentum_check_ok"] = run.momentum.points > 0 && run.momentum.max_relative <= kMomentumTolerance;
+  j["c_at_bound"] = f.at_bound;
   j["ceres"] = {{"converged", f.converged}, {"iterations", f.iterations}, {"termination", f.termination}};
   j["warnings"] = f.warnings;
   std::ofstream out(path);

@@ -233,3 +233,23 @@ TEST(DragFit, LossNames) {
   for (const char* n : {"huber", "cauchy", "soft_l1", "none"}) EXPECT_EQ(loss_name(parse_loss(n)), n);
   EXPECT_THROW(parse_loss("l2"), std::invalid_argument);
 }
+
+// Data whose slope is negative contradict c > 0: the fit says so and ends at the bound c -> 0;
+// a bootstrap on such data counts every replicate as c = 0.
+TEST(DragFit, NegativeSlopeEndsAtTheBoundWithAWarning) {
+  TempDir dir;
+  SyntheticSpec sp;
+  sp.c = -1.5;
+  sp.blocks = 4;
+  write_synthetic_fields(dir / "f.h5", sp);
+  const FieldsData d = load_fields(dir / "f.h5");
+  const FitResult r = fit_drag(make_samples(d.window, d.flowing), 2, FitOptions{});
+  EXPECT_NEAR(r.c_ols, -1.5, 0.05);
+  EXPECT_TRUE(r.at_bound);
+  EXPECT_LT(r.c, 1e-6);
+  ASSERT_FALSE(r.warnings.empty());
+  EXPECT_NE(r.warnings[0].find("<= 0"), std::string::npos);
+  const BootstrapResult b = bootstrap_blocks(d, 20, 3, FitOptions{}, false);
+  EXPECT_EQ(b.at_zero, 20);
+  EXPECT_EQ(b.sigma_c, 0.0);
+}
