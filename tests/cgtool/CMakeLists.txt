@@ -3,3 +3,7 @@
 tumbler_add_test(test_cg_kernel SOURCES test_kernel.cpp LIBS tumbler_cg)
 tumbler_add_test(test_cg_fields SOURCES test_fields.cpp synthetic.cpp LIBS tumbler_cg)
 tumbler_add_test(test_cg_derived SOURCES test_derived.cpp LIBS tumbler_cg)
+tumbler_add_test(test_cg_cli SOURCES test_cli.cpp synthetic.cpp LIBS tumbler_cg LABELS integration)
+add_dependencies(test_cg_cli tumbler-cg)
+tumbler_add_test(test_cg_static_bed SOURCES test_static_bed.cpp LIBS tumbler_cg LABELS integration)
+add_dependencies(test_cg_static_bed tumbler-sim)
