@@ -152,7 +152,7 @@ Array<std::int32_t> File::read_i32(const std::string& path) const {
 }
 
 std::size_t File::attr_size(const std::string& object, const std::string& attr) const {
-  if (!has_attr(object, attr)) fail("missing attribute '" + object + (object == "/" ? "" : "") + "@" + attr + "'");
+  if (!has_attr(object, attr)) fail("missing attribute '" + object + "@" + attr + "'");
   Attr a(H5Aopen_by_name(id_.get(), object.c_str(), attr.c_str(), H5P_DEFAULT, H5P_DEFAULT));
   if (!a.valid()) fail("cannot open attribute '" + object + "@" + attr + "': " + stack_text());
   Space s(H5Aget_space(a.get()));

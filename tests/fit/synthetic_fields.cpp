@@ -16,22 +16,28 @@ struct Block {  // the measured side of one block (or of the window)
   std::vector<double> y_s, y_e;
 };
 
-}  // namespace
+// The bed: a half-filled disc under a surface tilted by 25°, the flowing layer the top 4 d of it.
+struct Bed {
+  std::vector<double> x, z, phi_s, w_s, w_e, dens, u;
+  SyntheticTruth t;
+};
 
-SyntheticTruth write_synthetic_fields(const std::string& path, const SyntheticSpec& sp) {
+Bed make_bed(const SyntheticSpec& sp) {
   const std::size_t n = static_cast<std::size_t>(sp.nx) * sp.nz;
-  std::vector<double> x(sp.nx), z(sp.nz);
+  Bed bed;
+  auto& [x, z, phi_s, w_s, w_e, dens, u, t] = bed;
+  x.resize(sp.nx);
+  z.resize(sp.nz);
   for (int i = 0; i < sp.nx; ++i) x[i] = -sp.half_width + (i + 0.5) * 2 * sp.half_width / sp.nx;
   for (int k = 0; k < sp.nz; ++k) z[k] = -sp.half_width + (k + 0.5) * 2 * sp.half_width / sp.nz;
   const double R = sp.half_width, tilt = 25.0 * kPi / 180.0, layer = 4.0, rho = 0.6;
   const double tx = std::cos(tilt), tz = -std::sin(tilt);  // downslope tangent
 
-  SyntheticTruth t;
   t.flowing.assign(n, 0);
   t.x_s.assign(n, 0.0);
   t.phi_s.assign(n, NAN);
   t.speed.assign(n, NAN);
-  std::vector<double> phi_s(n, NAN), w_s(n, NAN), w_e(n, NAN), dens(n, 0.0), u(3 * n, NAN);
+  phi_s.assign(n, NAN), w_s.assign(n, NAN), w_e.assign(n, NAN), dens.assign(n, 0.0), u.assign(3 * n, NAN);
   for (int k = 0; k < sp.nz; ++k)
     for (int i = 0; i < sp.nx; ++i) {
       const std::size_t p = static_cast<std::size_t>(k) * sp.nx + i;
@@ -54,8 +60,12 @@ SyntheticTruth write_synthetic_fields(const std::string& path, const SyntheticSp
         ++t.layer_points;
       }
     }
+  return bed;
+}
 
-  // Measured side per block: y^s = c x^s + ε, y^e = −y^s (or c x^e + independent ε).
+// Measured side per block: y^s = c x^s + ε, y^e = −y^s (or c x^e + independent ε).
+std::vector<Block> make_blocks(const SyntheticSpec& sp, const Bed& bed) {
+  const std::size_t n = bed.dens.size();
   std::mt19937_64 rng(sp.seed);
   std::normal_distribution<double> gauss(0.0, sp.noise);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
@@ -65,14 +75,26 @@ SyntheticTruth write_synthetic_fields(const std::string& path, const SyntheticSp
     b.y_s.assign(n, NAN);
     b.y_e.assign(n, NAN);
     for (std::size_t p = 0; p < n; ++p) {
-      if (dens[p] == 0.0) continue;
-      const double xs = phi_s[p] * w_s[p];
+      if (bed.dens[p] == 0.0) continue;
+      const double xs = bed.phi_s[p] * bed.w_s[p];
       double e = gauss(rng);
       if (sp.outlier_fraction > 0 && unit(rng) < sp.outlier_fraction) e += xs >= 0 ? sp.outlier_size : -sp.outlier_size;
       b.y_s[p] = sp.c * xs + e;
       b.y_e[p] = sp.independent_noise ? -sp.c * xs + gauss(rng) : -b.y_s[p];
     }
   }
+  return blocks;
+}
+
+}  // namespace
+
+SyntheticTruth write_synthetic_fields(const std::string& path, const SyntheticSpec& sp) {
+  const Bed bed = make_bed(sp);
+  const auto& [x, z, phi_s, w_s, w_e, dens, u, t] = bed;
+  const std::size_t n = dens.size();
+  const double rho = 0.6;
+  const std::vector<Block> blocks = make_blocks(sp, bed);
+  const double nb = static_cast<double>(blocks.size());
   Block win{std::vector<double>(n, 0.0), std::vector<double>(n, 0.0)};
   for (const Block& b : blocks)
     for (std::size_t p = 0; p < n; ++p) win.y_s[p] += b.y_s[p] / nb, win.y_e[p] += b.y_e[p] / nb;
