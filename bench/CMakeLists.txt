@@ -4,3 +4,8 @@ target_link_libraries(bench-sim PRIVATE tumbler_sim CLI11::CLI11)
 find_package(benchmark REQUIRED)
 add_executable(bench-kernels bench_kernels.cpp)
 target_link_libraries(bench-kernels PRIVATE tumbler_sim benchmark::benchmark)
+
+add_executable(bench-cg bench_cg.cpp)
+target_link_libraries(bench-cg PRIVATE tumbler_cg CLI11::CLI11)
+target_compile_definitions(bench-cg PRIVATE TUMBLER_BINARY_DIR="${PROJECT_BINARY_DIR}")
+add_dependencies(bench-cg tumbler-sim)

@@ -164,6 +164,7 @@ void Depositor::add_segment(const double* a, const double* w, const double* T, i
   const double wr[3] = {w[0], g_.xyz ? w[1] : 0.0, w[2]};
   const double len = std::sqrt(wr[0] * wr[0] + wr[1] * wr[1] + wr[2] * wr[2]);
   const bool tiny = len < 1e-3 * cut;
+  const double inv_len = tiny ? 0.0 : 1.0 / len;
   const double e[3] = {tiny ? 0 : wr[0] / len, tiny ? 0 : wr[1] / len, tiny ? 0 : wr[2] / len};
   for (int q = 0; q < ns; ++q) {
     const double ax = a[0] + sh[q][0], ay = a[1] + sh[q][1], az = a[2] + sh[q][2];
@@ -185,13 +186,62 @@ void Depositor::add_segment(const double* a, const double* w, const double* T, i
             psi = g_.xyz ? k_.line(v, wr) : k_.line(v2, w2);
           } else {
             const double u0 = vx * e[0] + vy * e[1] + vz * e[2];
-            const double t2 = std::max(0.0, vx * vx + vy * vy + vz * vz - u0 * u0);
+            const double vv = vx * vx + vy * vy + vz * vz;
+            const double t2 = std::max(0.0, vv - u0 * u0);
             if (t2 >= c2) continue;
-            psi = k_.line_tu(t2, -u0, len - u0) / len;
+            psi = k_.segment(t2, -u0, len - u0, vv, vv - 2.0 * u0 * len + len * len) * inv_len;
           }
           if (psi == 0.0) continue;
           double* out = cs + 9 * (row + i);
           for (int m = 0; m < 9; ++m) out[m] += psi * T[m];
+        }
+      }
+    }
+  }
+}
+
+void Depositor::add_split(const double* a, const double* w, double alpha, const double* T1, int c1, const double* T2,
+                          int c2, Sums& s) const {
+  const double cut = k_.cutoff(), c2sq = k_.cutoff2();
+  double lo[3], hi[3];
+  for (int d = 0; d < 3; ++d) {
+    lo[d] = std::min(a[d], a[d] + w[d]) - cut;
+    hi[d] = std::max(a[d], a[d] + w[d]) + cut;
+  }
+  double sh[27][3];
+  int ns = 0;
+  images(lo, hi, sh, ns);
+  double* cs1 = s.cs.data() + 9 * static_cast<std::size_t>(c1) * s.G;
+  double* cs2 = s.cs.data() + 9 * static_cast<std::size_t>(c2) * s.G;
+  const double wr[3] = {w[0], g_.xyz ? w[1] : 0.0, w[2]};
+  const double len = std::sqrt(wr[0] * wr[0] + wr[1] * wr[1] + wr[2] * wr[2]);
+  const double e[3] = {wr[0] / len, wr[1] / len, wr[2] / len};
+  const double lm = alpha * len, inv1 = 1.0 / lm, inv2 = 1.0 / (len - lm);
+  for (int q = 0; q < ns; ++q) {
+    const double ax = a[0] + sh[q][0], ay = a[1] + sh[q][1], az = a[2] + sh[q][2];
+    int i0, i1, j0 = 0, j1 = 0, k0, k1;
+    Grid::range(lo[0] + sh[q][0], hi[0] + sh[q][0], g_.x0, g_.dx, g_.nx, i0, i1);
+    Grid::range(lo[2] + sh[q][2], hi[2] + sh[q][2], g_.z0, g_.dz, g_.nz, k0, k1);
+    if (g_.xyz) Grid::range(lo[1] + sh[q][1], hi[1] + sh[q][1], g_.y0, g_.dy, g_.ny, j0, j1);
+    for (int k = k0; k <= k1; ++k) {
+      const double vz = g_.z(k) - az;
+      for (int j = j0; j <= j1; ++j) {
+        const double vy = g_.xyz ? g_.y(j) - ay : 0.0;
+        const std::size_t row = g_.index(0, j, k);
+        for (int i = i0; i <= i1; ++i) {
+          const double vx = g_.x(i) - ax;
+          const double u0 = vx * e[0] + vy * e[1] + vz * e[2];
+          const double vv = vx * vx + vy * vy + vz * vz;
+          const double t2 = std::max(0.0, vv - u0 * u0);
+          if (t2 >= c2sq) continue;
+          double p1, p2;
+          k_.split(t2, -u0, lm - u0, len - u0, vv, vv - 2.0 * u0 * lm + lm * lm, vv - 2.0 * u0 * len + len * len, p1, p2);
+          p1 *= inv1;
+          p2 *= inv2;
+          double* o1 = cs1 + 9 * (row + i);
+          double* o2 = cs2 + 9 * (row + i);
+          for (int m = 0; m < 9; ++m) o1[m] += p1 * T1[m];
+          for (int m = 0; m < 9; ++m) o2[m] += p2 * T2[m];
         }
       }
     }
@@ -214,20 +264,32 @@ void Depositor::add_contacts(const double* x, const std::int32_t* ci, const std:
       double d[3] = {xj[0] - xi[0], xj[1] - xi[1], xj[2] - xi[2]};
       min_image(d);
       const double dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-      if (con_[i] == con_[j] && dd > 0) {
-        // Collinear contact point (spheres): one segment x_i → x_j.
+      const double xjs[3] = {xi[0] + d[0], xi[1] + d[1], xi[2] + d[2]};
+      const double bj[3] = {bi[0] - d[0], bi[1] - d[1], bi[2] - d[2]};
+      if (dd > 0) {
+        // Contact point on the line of centres (spheres): one segment x_i → x_j.
         const double alpha = (bi[0] * d[0] + bi[1] * d[1] + bi[2] * d[2]) / dd;
         double off2 = 0;
         for (int a = 0; a < 3; ++a) off2 += (bi[a] - alpha * d[a]) * (bi[a] - alpha * d[a]);
-        if (off2 <= 1e-18 * dd) {
+        const double dr2 = d[0] * d[0] + (g_.xyz ? d[1] * d[1] : 0.0) + d[2] * d[2];
+        if (off2 <= 1e-18 * dd && con_[i] == con_[j]) {
           for (int a = 0; a < 3; ++a)
             for (int b = 0; b < 3; ++b) T[3 * a + b] = -f[a] * d[b] * scale_;
           add_segment(xi, d, T, con_[i], s);
           continue;
         }
+        const double len_r = std::sqrt(dr2), shortest = 1e-3 * k_.cutoff();
+        if (off2 <= 1e-18 * dd && alpha * len_r > shortest && (1 - alpha) * len_r > shortest) {
+          double Tj[9];
+          for (int a = 0; a < 3; ++a)
+            for (int b = 0; b < 3; ++b) {
+              T[3 * a + b] = -f[a] * bi[b] * scale_;
+              Tj[3 * a + b] = f[a] * bj[b] * scale_;
+            }
+          add_split(xi, d, alpha, T, con_[i], Tj, con_[j], s);
+          continue;
+        }
       }
-      const double xjs[3] = {xi[0] + d[0], xi[1] + d[1], xi[2] + d[2]};
-      const double bj[3] = {bi[0] - d[0], bi[1] - d[1], bi[2] - d[2]};
       for (int a = 0; a < 3; ++a)
         for (int b = 0; b < 3; ++b) T[3 * a + b] = f[a] * bj[b] * scale_;
       add_segment(xjs, bj, T, con_[j], s);

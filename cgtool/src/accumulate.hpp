@@ -9,7 +9,8 @@
 // constituent and, for a bulk j, side j (branch point − x_j with x_j the image nearest x_i,
 // force −force) to j's. The minus sign makes compression positive. For spheres the contact point
 // lies on the line of centres, and when i and j belong to the same constituent the two sides
-// are one segment x_i → x_j with tensor −force ⊗ (x_j − x_i) (the same integral, one evaluation).
+// are one segment x_i → x_j with tensor −force ⊗ (x_j − x_i) (the same integral, one evaluation);
+// between constituents, the two sides are the two parts of that segment, evaluated together.
 // Wall contacts (j >= n_bulk) contribute side i only: the wall's half of the branch belongs to
 // no bulk constituent (docs/theory.md §3).
 // The bulk fields are the sums over constituents (exact: every sum is linear in the particles).
@@ -53,6 +54,9 @@ class Depositor {
 
  private:
   void add_segment(const double* a, const double* w, const double* T, int c, Sums& s) const;
+  // Segment a → a + w split at a + alpha w: T1 ψ(first part) to constituent c1, T2 ψ(second) to c2.
+  void add_split(const double* a, const double* w, double alpha, const double* T1, int c1, const double* T2, int c2,
+                 Sums& s) const;
   void images(const double* lo, const double* hi, double (*shifts)[3], int& n) const;
   void min_image(double* d) const;
   Grid g_;

@@ -78,7 +78,7 @@ void progress_line(std::int64_t done, std::int64_t total, double elapsed, bool f
 
 }  // namespace
 
-RunResult coarse_grain(const std::string& input, const Options& o, int threads, bool progress) {
+RunResult coarse_grain(const std::string& input, const Options& o, int threads, bool progress, std::int64_t cycle_to) {
   const auto t_run = Clock::now();
   RunResult r;
   r.input = input;
@@ -108,17 +108,19 @@ RunResult coarse_grain(const std::string& input, const Options& o, int threads, 
   const std::int64_t f0 = reader.first_frame_at_or_after(rs.t_start - eps);
   const std::int64_t f1 = reader.first_frame_at_or_after(rs.t_end + eps);
   const std::int64_t stride = opt.stride;
-  const std::int64_t n = f1 > f0 ? (f1 - f0 + stride - 1) / stride : 0;
-  if (n == 0)
+  const std::int64_t nw = f1 > f0 ? (f1 - f0 + stride - 1) / stride : 0;  // frames in the window
+  const std::int64_t n = std::max(nw, cycle_to);                           // frames processed
+  if (nw == 0)
     throw InputError("window [" + std::to_string(rs.t_start) + ", " + std::to_string(rs.t_end) + "] holds no frame of '" +
                      m.path + "'");
   if (opt.blocks > n)
     throw InputError("blocks = " + std::to_string(opt.blocks) + ": allowed 0 .. " + std::to_string(n) +
                      " (the number of frames in the window)");
-  const double t_a = reader.frame_time(f0), t_b = reader.frame_time(f0 + (n - 1) * stride);
+  const double t_a = reader.frame_time(f0), t_b = reader.frame_time(f0 + (nw - 1) * stride);
   const bool rotating = std::abs(m.wall_omega) > 0;
   const double half_T = rotating ? std::numbers::pi / std::abs(m.wall_omega) : 0.0;
-  const double span = (t_b - t_a) + stride * m.output_interval;
+  const double window_span = (t_b - t_a) + stride * m.output_interval;
+  const double span = window_span * static_cast<double>(n) / static_cast<double>(nw);
   const int n_halves = rotating ? std::max(1, static_cast<int>(std::floor(span / half_T + 1e-3))) : 1;
   auto half_of = [&](double t) {
     if (!rotating) return 0;
@@ -146,10 +148,12 @@ RunResult coarse_grain(const std::string& input, const Options& o, int threads, 
   while (q < n) {
     // A batch: consecutive selected frames of one (block, half rotation) segment.
     const int b = block_of(q);
-    std::int64_t count = std::min(kBatch, n - q);
+    const std::int64_t qw = q % nw, cycle = q / nw;
+    std::int64_t count = std::min({kBatch, n - q, nw - qw});
     while (count > 1 && block_of(q + count - 1) != b) --count;
     t0 = Clock::now();
-    reader.read(f0 + q * stride, count, stride, con, batch);
+    reader.read(f0 + qw * stride, count, stride, con, batch);
+    for (double& t : batch.time) t += static_cast<double>(cycle) * window_span;
     int h = half_of(batch.time[0]);
     std::int64_t same = 1;
     while (same < count && half_of(batch.time[same]) == h) ++same;
@@ -194,6 +198,7 @@ RunResult coarse_grain(const std::string& input, const Options& o, int threads, 
   }
   if (progress) progress_line(n, n, since(t_stream), true);
   r.frames = n;
+  r.window_frames = nw;
   r.stage_seconds["read"] = t_read;
   r.stage_seconds["particles"] = t_part;
   r.stage_seconds["contacts"] = t_cont;

@@ -38,13 +38,17 @@ struct RunResult {
   std::vector<HalfRotation> halves;
   double S_mean = 0, S_sem = 0;
   std::int64_t frames = 0;
+  std::int64_t window_frames = 0;  // distinct frames read (< frames when cycled)
   int threads = 1;
   double seconds = 0;
   std::map<std::string, double> stage_seconds;  // read, particles, contacts (thread-seconds), derive, ...
   std::vector<std::string> notes;               // warnings printed to stderr
 };
 
-// Runs the coarse graining; throws InputError for unusable input.
-RunResult coarse_grain(const std::string& input, const Options& options, int threads, bool progress);
+// Runs the coarse graining; throws InputError for unusable input. `cycle_to` > 0 (the
+// benchmark only): process that many frames by re-reading the window's frames cyclically, each
+// cycle's times shifted by the window's length.
+RunResult coarse_grain(const std::string& input, const Options& options, int threads, bool progress,
+                       std::int64_t cycle_to = 0);
 
 }  // namespace tumbler::cg

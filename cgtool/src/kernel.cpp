@@ -40,29 +40,7 @@ const char* Kernel::type_name(KernelType t) { return t == KernelType::Lucy ? "lu
 
 double Kernel::gaussian_r2(double r2) const { return norm_ * std::exp(-r2 * inv_2s2_); }
 
-double Kernel::antiderivative(double t2, double u, double r) const {
-  const double u2 = u * u, u3 = u2 * u;
-  const double t4 = t2 * t2;
-  // asinh(u/t) * t⁴ vanishes as t → 0; asinh(u/t) = log((|u| + r)/t) with the sign of u.
-  double as = 0.0;
-  if (t2 > 1e-300) {
-    const double t = std::sqrt(t2);
-    as = std::copysign(std::log((std::abs(u) + r) / t), u);
-  }
-  const double i3 = u * (2.0 * u2 + 5.0 * t2) * r * 0.125 + 0.375 * t4 * as;
-  return u - 6.0 * inv_c2_ * (t2 * u + u3 / 3.0) + 8.0 * inv_c3_ * i3 -
-         3.0 * inv_c4_ * (t4 * u + (2.0 / 3.0) * t2 * u3 + u2 * u3 * 0.2);
-}
-
-double Kernel::line_tu(double t2, double ua, double ub) const {
-  if (t2 >= c2_) return 0.0;
-  const double h = std::sqrt(c2_ - t2);
-  const double lo = std::max(ua, -h), hi = std::min(ub, h);
-  if (!(hi > lo)) return 0.0;
-  if (type_ == KernelType::Lucy) {
-    const double rlo = std::sqrt(t2 + lo * lo), rhi = std::sqrt(t2 + hi * hi);
-    return norm_ * (antiderivative(t2, hi, rhi) - antiderivative(t2, lo, rlo));
-  }
+double Kernel::gaussian_segment(double t2, double lo, double hi) const {
   const double k = 1.0 / (std::sqrt(2.0) * s_);
   return norm_ * std::exp(-t2 * inv_2s2_) * s_ * std::sqrt(std::numbers::pi / 2.0) *
          (std::erf(hi * k) - std::erf(lo * k));
@@ -95,7 +73,7 @@ double Kernel::line(const double* v, const double* w) const {
   }
   const double u0 = vw / len;  // foot of the perpendicular from g, measured from a
   const double t2 = std::max(0.0, vv - u0 * u0);
-  return line_tu(t2, -u0, len - u0) / len;
+  return segment(t2, -u0, len - u0, vv, vv - 2.0 * vw + ww) / len;
 }
 
 }  // namespace tumbler::cg

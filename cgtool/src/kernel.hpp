@@ -16,6 +16,7 @@
 //   antiderivative loses digits) use 6-point Gauss–Legendre quadrature instead.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -48,14 +49,94 @@ class Kernel {
   double line(const double* v, const double* w) const;
 
   // The integral over u in [ua, ub] at distance t² from the line (no division by length).
-  double line_tu(double t2, double ua, double ub) const;
+  double line_tu(double t2, double ua, double ub) const {
+    return segment(t2, ua, ub, t2 + ua * ua, t2 + ub * ub);
+  }
+  // The same with the squared distances of the two ends, ra2 = t² + ua², rb2 = t² + ub²
+  // (the hot path of the contact stress: no square root or logarithm more than needed).
+  double segment(double t2, double ua, double ub, double ra2, double rb2) const {
+    if (t2 >= c2_) return 0.0;
+    ra2 = std::max(ra2, t2);  // r² >= t² (rounding of the callers' differences)
+    rb2 = std::max(rb2, t2);
+    double lo = ua, hi = ub, rlo, rhi, h = -1.0;
+    if (ra2 < c2_) {
+      rlo = std::sqrt(ra2);
+    } else {
+      // End a outside: |ua| >= h; ua > 0 means the segment starts beyond the disc.
+      if (ua > 0) return 0.0;
+      h = std::sqrt(c2_ - t2);
+      lo = -h;
+      rlo = c_;
+    }
+    if (rb2 < c2_) {
+      rhi = std::sqrt(rb2);
+    } else {
+      if (ub < 0) return 0.0;
+      if (h < 0) h = std::sqrt(c2_ - t2);
+      hi = h;
+      rhi = c_;
+    }
+    if (!(hi > lo)) return 0.0;
+    if (type_ == KernelType::Gaussian) return gaussian_segment(t2, lo, hi);
+    return norm_ * lucy_difference(t2, lo, hi, rlo, rhi);
+  }
+
+  // One line split at um: the integrals over [ua, um] and [um, ub] (not divided by length),
+  // sharing t² and the middle end (the two sides of a contact between constituents).
+  void split(double t2, double ua, double um, double ub, double ra2, double rm2, double rb2, double& i1,
+             double& i2) const {
+    i1 = i2 = 0.0;
+    if (t2 >= c2_) return;
+    double h = -1.0;
+    // An end outside the cut-off moves to the chord's end on its side (|u| >= h there).
+    auto clamp = [&](double u, double r2, double& uc, double& rc) {
+      r2 = std::max(r2, t2);  // r² >= t² (rounding of the callers' differences)
+      if (r2 < c2_) {
+        uc = u;
+        rc = std::sqrt(r2);
+      } else {
+        if (h < 0) h = std::sqrt(c2_ - t2);
+        uc = u > 0 ? h : -h;
+        rc = c_;
+      }
+    };
+    double a, ra, m, rm, b, rb;
+    clamp(ua, ra2, a, ra);
+    clamp(um, rm2, m, rm);
+    clamp(ub, rb2, b, rb);
+    if (type_ == KernelType::Gaussian) {
+      if (m > a) i1 = gaussian_segment(t2, a, m);
+      if (b > m) i2 = gaussian_segment(t2, m, b);
+      return;
+    }
+    if (m > a) i1 = norm_ * lucy_difference(t2, a, m, ra, rm);
+    if (b > m) i2 = norm_ * lucy_difference(t2, m, b, rm, rb);
+  }
 
   static KernelType parse_type(const std::string& name);  // "lucy" | "gaussian"
   static const char* type_name(KernelType t);
 
  private:
   double gaussian_r2(double r2) const;
-  double antiderivative(double t2, double u, double r) const;  // Lucy, inside the cut-off
+  double gaussian_segment(double t2, double lo, double hi) const;
+  // F(hi) − F(lo) for the Lucy antiderivative F at distance t² (inside the cut-off); the
+  // asinh terms combine to one logarithm, asinh(hi/t) − asinh(lo/t) = ln(P(hi)/P(lo)) with
+  // P(u) = u + r(u), written t²/(r(u) − u) for u < 0 to avoid cancellation.
+  double lucy_difference(double t2, double lo, double hi, double rlo, double rhi) const {
+    const double t4 = t2 * t2;
+    auto poly = [&](double u, double r) {
+      const double u2 = u * u, u3 = u2 * u;
+      return u - 6.0 * inv_c2_ * (t2 * u + u3 * (1.0 / 3.0)) + inv_c3_ * u * (2.0 * u2 + 5.0 * t2) * r -
+             3.0 * inv_c4_ * (t4 * u + (2.0 / 3.0) * t2 * u3 + u2 * u3 * 0.2);
+    };
+    double d = poly(hi, rhi) - poly(lo, rlo);
+    if (t2 > 1e-200 * c2_ * c2_) {
+      const double phi = hi >= 0 ? hi + rhi : t2 / (rhi - hi);
+      const double plo = lo >= 0 ? lo + rlo : t2 / (rlo - lo);
+      d += 3.0 * inv_c3_ * t4 * std::log(phi / plo);
+    }
+    return d;
+  }
   KernelType type_;
   double c_, c2_, inv_c2_, inv_c3_, inv_c4_;
   int dim_;

@@ -158,6 +158,36 @@ TEST(Kernel, ClosedFormLineIntegralMatchesQuadrature) {
       }
 }
 
+TEST(Kernel, SplitLineIsTheTwoPartsSeparately) {
+  // The two sides of a contact between constituents are the two parts of one segment.
+  for (auto type : {KernelType::Lucy, KernelType::Gaussian})
+    for (int dim : {2, 3}) {
+      Kernel k(type, 1.0, dim);
+      for (const Case& cs : cases(dim)) {
+        for (double alpha : {0.3, 0.5, 0.9}) {
+          double len2 = 0, vw = 0, vv = 0;
+          for (int a = 0; a < dim; ++a) {
+            len2 += cs.w[a] * cs.w[a];
+            vw += cs.v[a] * cs.w[a];
+            vv += cs.v[a] * cs.v[a];
+          }
+          const double len = std::sqrt(len2), u0 = vw / len, t2 = std::max(0.0, vv - u0 * u0), lm = alpha * len;
+          if (lm < 1e-3 || len - lm < 1e-3) continue;
+          double i1, i2;
+          k.split(t2, -u0, lm - u0, len - u0, vv, vv - 2 * u0 * lm + lm * lm, vv - 2 * u0 * len + len * len, i1, i2);
+          std::vector<double> w1(dim), v2(dim), w2(dim);
+          for (int a = 0; a < dim; ++a) {
+            w1[a] = alpha * cs.w[a];
+            v2[a] = cs.v[a] - alpha * cs.w[a];
+            w2[a] = (1 - alpha) * cs.w[a];
+          }
+          EXPECT_NEAR(i1 / lm, quadrature(k, cs.v, w1), 1e-12 * k.norm()) << cs.what << " alpha " << alpha;
+          EXPECT_NEAR(i2 / (len - lm), quadrature(k, v2, w2), 1e-12 * k.norm()) << cs.what << " alpha " << alpha;
+        }
+      }
+    }
+}
+
 TEST(Kernel, LineIntegralOfAZeroSegmentIsTheKernel) {
   Kernel k(KernelType::Lucy, 1.0, 3);
   const double v[3] = {0.2, 0.3, -0.1}, w[3] = {0, 0, 0};
