@@ -57,6 +57,11 @@ test-sanitize: deps
 bench-sim: build
 	$(BUILD)/bench/bench-sim --ar $(AR) --threads $(JOBS)
 
+# Coarse-graining benchmark: 36 500 frames of the paper drum, all fields (docs/performance.md).
+.PHONY: bench-cg
+bench-cg: build
+	$(BUILD)/bench/bench-cg --threads $(JOBS)
+
 bench-kernels: build
 	$(BUILD)/bench/bench-kernels
 
