@@ -17,6 +17,7 @@ import argparse
 import json
 import os
 import sys
+import warnings
 
 import h5py
 import matplotlib
@@ -125,16 +126,27 @@ def fig_bed(fr, out, title):
 
 # --- fields figures ------------------------------------------------------------------------------
 
+def xz_map(a):
+    """A [nz, nx] map of a scalar field; 3-D fields ([nz, ny, nx], coordinates xyz) are averaged
+    over y (NaN where undefined at every y)."""
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 3:
+        with np.errstate(invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            a = np.nanmean(a, axis=1)
+    return a
+
+
 def fig_phi(f, out, title):
     x, z = need(f, "grid/x"), need(f, "grid/z")
-    phi = need(f, "fields/spheres/volume_fraction")
-    rho = need(f, "fields/bulk/density")
+    phi = xz_map(need(f, "fields/spheres/volume_fraction"))
+    rho = xz_map(need(f, "fields/bulk/density"))
     phi = np.ma.masked_where(~(np.isfinite(rho) & (rho > 0)) | ~np.isfinite(phi), phi)
     fig, ax = plt.subplots(figsize=(6, 5))
     m = ax.pcolormesh(x, z, phi, cmap="coolwarm", vmin=0, vmax=1, shading="nearest")
     fig.colorbar(m, ax=ax, label=r"$\phi_s$")
     if "fields/bulk/flowing" in f:
-        ax.contour(x, z, f["fields/bulk/flowing"][()], levels=[0.5], colors="k", linewidths=0.8)
+        ax.contour(x, z, xz_map(f["fields/bulk/flowing"][()]) > 0, levels=[0.5], colors="k", linewidths=0.8)
     ax.set_aspect("equal")
     ax.set_xlabel("x / d")
     ax.set_ylabel("z / d")
@@ -209,7 +221,7 @@ def fig_residuals(res, out, title):
     x, z = res["grid/x"][()], res["grid/z"][()]
     fig, axes = plt.subplots(1, len(names), figsize=(5.5 * len(names), 4.6), squeeze=False)
     for ax, c in zip(axes[0], names):
-        r = res[f"residuals/{c}/residual"][()]
+        r = xz_map(res[f"residuals/{c}/residual"][()])
         lim = np.nanmax(np.abs(r)) if np.isfinite(r).any() else 1.0
         m = ax.pcolormesh(x, z, np.ma.masked_invalid(r), cmap="RdBu_r", vmin=-lim, vmax=lim, shading="nearest")
         fig.colorbar(m, ax=ax)

@@ -237,24 +237,26 @@ FitResult fit_drag(const std::vector<Sample>& s, int nc, const FitOptions& opt) 
 
 namespace {
 
-// Block fields averaged over the drawn blocks, as samples: x̄ = mean_b φ_b w_b (a momentum-like,
-// additive quantity; an absent constituent contributes 0), ȳ = mean_b (Φ_k + Φ_g).
+// Block fields averaged over the drawn blocks, as samples: x̄ = mean_b φ_b w_b (a flux, additive; an
+// absent constituent contributes 0), ȳ = mean_b (Φ_k + Φ_g), over the drawn blocks whose fields are
+// defined at the point (block_value_defined); a point undefined in every drawn block gives no sample.
 std::vector<Sample> block_samples(const FieldsData& d, const std::vector<int>& draw) {
   std::vector<Sample> out;
   const std::size_t nc = d.window.constituents.size();
-  const double inv = 1.0 / draw.size();
   for (std::size_t p = 0; p < d.n_points; ++p) {
     if (!d.flowing[p]) continue;
     for (std::size_t k = 0; k < nc; ++k) {
-      double phi = 0, x = 0, y = 0;
+      double phi = 0, x = 0, y = 0, n = 0;
       for (int b : draw) {
         const ConstituentFields& c = d.blocks[b].constituents[k];
+        if (!block_value_defined(c, p)) continue;
         phi += c.phi[p];
         if (c.phi[p] != 0.0) x += c.phi[p] * c.w[p];
         y += c.Phi_k[p] + c.Phi_g[p];
+        n += 1;
       }
-      if (phi == 0.0 || !std::isfinite(x) || !std::isfinite(y)) continue;
-      out.push_back({p, static_cast<int>(k), x * inv, y * inv});
+      if (n == 0 || phi == 0.0 || !std::isfinite(x) || !std::isfinite(y)) continue;
+      out.push_back({p, static_cast<int>(k), x / n, y / n});
     }
   }
   return out;

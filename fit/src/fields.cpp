@@ -61,6 +61,7 @@ ConstituentFields read_constituent(const FieldsData& d, const File& f, const std
     c.density = read_field(f, base + "density", d.shape, 1);
     c.velocity = read_field(f, base + "velocity", d.shape, 3);
   }
+  if (!full) return c;  // block fields: undefined values are allowed (fields.hpp), counted in read_blocks
   // Absent constituent: φ^ν = 0 (its velocity and percolation velocity are then undefined).
   std::vector<bool> absent(d.n_points);
   for (std::size_t p = 0; p < d.n_points; ++p) absent[p] = (c.phi[p] == 0.0);
@@ -68,10 +69,8 @@ ConstituentFields read_constituent(const FieldsData& d, const File& f, const std
   check_finite(d, f, base + "Phi_k", c.Phi_k, 1, nullptr);
   check_finite(d, f, base + "Phi_g", c.Phi_g, 1, nullptr);
   check_finite(d, f, base + "percolation_velocity", c.w, 1, &absent);
-  if (full) {
-    check_finite(d, f, base + "density", c.density, 1, nullptr);
-    check_finite(d, f, base + "velocity", c.velocity, 3, &absent);
-  }
+  check_finite(d, f, base + "density", c.density, 1, nullptr);
+  check_finite(d, f, base + "velocity", c.velocity, 3, &absent);
   return c;
 }
 
@@ -157,6 +156,12 @@ void read_blocks(FieldsData& d, const File& f, const std::vector<std::string>& n
                         "' is missing");
     FieldSet s;
     for (const std::string& n : names) s.constituents.push_back(read_constituent(d, f, group, n, false));
+    for (const ConstituentFields& c : s.constituents)
+      for (std::size_t p = 0; p < d.n_points; ++p) {
+        if (!d.flowing[p]) continue;
+        ++d.block_values;
+        d.block_undefined += !block_value_defined(c, p);
+      }
     d.blocks.push_back(std::move(s));
   }
   if (d.block_count < 2)
@@ -165,6 +170,11 @@ void read_blocks(FieldsData& d, const File& f, const std::vector<std::string>& n
 }
 
 }  // namespace
+
+bool block_value_defined(const ConstituentFields& c, std::size_t p) {
+  return std::isfinite(c.phi[p]) && std::isfinite(c.Phi_k[p]) && std::isfinite(c.Phi_g[p]) &&
+         (c.phi[p] == 0.0 || std::isfinite(c.w[p]));
+}
 
 std::string point_label(const FieldsData& f, std::size_t p) {
   const std::size_t nx = f.x.size();

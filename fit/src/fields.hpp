@@ -14,8 +14,11 @@
 // - no field used by the fit may be NaN or infinite at a flowing-layer point, with one documented
 //   exception: where a constituent is absent (φ^ν = 0 and ρ^ν = 0) its velocity and percolation
 //   velocity are undefined (NaN by the format's convention) and the point simply carries no
-//   residual for that constituent. Block fields are checked the same way against the window's
-//   flowing layer.
+//   residual for that constituent.
+// Block fields are only checked for their shapes: a short block sees the bed's edge elsewhere than
+// the whole window (its own flowing layer differs), so a block's field may be undefined (NaN, e.g.
+// a gradient next to an empty point) at a point of the window's layer. The bootstrap then
+// averages over the drawn blocks defined there; `block_undefined` of `block_values` counts them.
 #pragma once
 
 #include <cstddef>
@@ -62,7 +65,13 @@ struct FieldsData {
   int block_count = 0;                 // /blocks@count (0 when absent)
   std::vector<FieldSet> blocks;        // block_count entries
   std::string blocks_note;             // why there are no blocks, when there are none
+  std::size_t block_values = 0;        // (block, constituent, flowing point) triples
+  std::size_t block_undefined = 0;     // of which not defined (block_value_defined false)
 };
+
+// Whether block fields of constituent c are usable at point p: φ, Φ_k, Φ_g finite, and u_n^ν − u_n
+// finite where the constituent is present.
+bool block_value_defined(const ConstituentFields& c, std::size_t p);
 
 // Loads and validates `path`; throws FieldsError.
 FieldsData load_fields(const std::string& path);

@@ -16,12 +16,14 @@ namespace {
 // NaN and ±inf become null (JSON has no such numbers).
 nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
-nlohmann::json bootstrap_json(const BootstrapResult& b) {
+nlohmann::json bootstrap_json(const BootstrapResult& b, const FieldsData& d) {
   nlohmann::json j;
   j["blocks"] = b.blocks;
   j["replicates"] = b.replicates;
   j["seed"] = b.seed;
   j["method"] = "resample the time blocks with replacement, average the block fields, refit";
+  j["block_values"] = d.block_values;
+  j["block_values_undefined"] = d.block_undefined;
   if (b.done) {
     j["failed"] = b.failed;
     j["at_zero"] = b.at_zero;
@@ -61,7 +63,7 @@ void write_fit_json(const std::string& path, const FitRun& run) {
   j["sigma_c_covariance_independent"] = num(f.sigma_c_independent);
   j["design_factor"] = num(f.design_factor);
   j["constituent_residual_correlation"] = f.constituent_correlation;
-  j["bootstrap"] = bootstrap_json(run.bootstrap);
+  j["bootstrap"] = bootstrap_json(run.bootstrap, d);
   j["momentum_check"] = num(run.momentum.max_relative);
   j["momentum_check_definition"] = "max over flowing-layer points of |sum_nu rho^nu (u^nu - u)| / (rho |u|)";
   j["momentum_check_at"] = run.momentum.points ? point_label(d, run.momentum.at_point) : "";

@@ -113,7 +113,9 @@ SyntheticTruth write_synthetic_fields(const std::string& path, const SyntheticSp
   f.write("/fields/bulk/density", dens, S);
   f.write("/fields/bulk/velocity", u, V);
 
-  auto write_constituent = [&](const std::string& g, bool spheres, const Block& b, bool full) {
+  // block: −1 for the window's fields.
+  auto write_constituent = [&](const std::string& g, bool spheres, const Block& b, int block) {
+    const bool full = block < 0;
     std::vector<double> phi(n, NAN), w(n, NAN), pk(n, NAN), pg(n, NAN), rv(n, 0.0), vel(3 * n, NAN);
     for (std::size_t p = 0; p < n; ++p) {
       if (dens[p] == 0.0) continue;
@@ -128,6 +130,9 @@ SyntheticTruth write_synthetic_fields(const std::string& path, const SyntheticSp
     }
     if (spheres && sp.defect == Defect::NaNInLayer) pg[t.first_layer_point] = NAN;
     if (spheres && sp.defect == Defect::BrokenMomentum) vel[3 * sp.broken_point] += sp.momentum_delta;
+    if (block == 0 && sp.defect == Defect::EmptyInBlock0)
+      phi[t.first_layer_point] = w[t.first_layer_point] = pk[t.first_layer_point] = pg[t.first_layer_point] = NAN;
+    if (block == 0 && spheres && sp.defect == Defect::NaNInBlock0) pg[t.first_layer_point] = NAN;
     f.write(g + "/volume_fraction", phi, S);
     f.write(g + "/percolation_velocity", w, S);
     if (spheres || sp.defect != Defect::MissingDataset) f.write(g + "/Phi_k", pk, S);
@@ -137,14 +142,14 @@ SyntheticTruth write_synthetic_fields(const std::string& path, const SyntheticSp
       f.write(g + "/velocity", vel, V);
     }
   };
-  write_constituent("/fields/spheres", true, win, true);
-  write_constituent("/fields/spheroids", false, win, true);
+  write_constituent("/fields/spheres", true, win, -1);
+  write_constituent("/fields/spheroids", false, win, -1);
   f.ensure_group("/blocks");
   f.set_attr("/blocks", "count", std::vector<std::int32_t>{sp.blocks});
   for (int b = 0; b < sp.blocks; ++b) {
     const std::string g = "/blocks/" + std::to_string(b) + "/fields";
-    write_constituent(g + "/spheres", true, blocks[b], false);
-    write_constituent(g + "/spheroids", false, blocks[b], false);
+    write_constituent(g + "/spheres", true, blocks[b], b);
+    write_constituent(g + "/spheroids", false, blocks[b], b);
   }
   f.close();
   return t;

@@ -21,6 +21,8 @@ enum class Defect {
   FormatMajor2,     // /@format_version [2, 0]
   MissingDataset,   // no /fields/spheroids/Phi_k
   BrokenMomentum,   // spheres' x velocity + `momentum_delta` at `broken_point`
+  EmptyInBlock0,    // block 0: the first flowing point empty (every field of both constituents NaN)
+  NaNInBlock0,      // block 0: /blocks/0/fields/spheres/Phi_g NaN at the first flowing point
 };
 
 struct SyntheticSpec {

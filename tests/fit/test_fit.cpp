@@ -195,6 +195,24 @@ TEST(FieldsFile, BadFilesGiveClearErrors) {
   EXPECT_NE(load_error(dir / "does-not-exist.h5").find("cannot open"), std::string::npos);
 }
 
+// Block fields may be undefined at a point of the window's layer (the block's bed edge lies
+// elsewhere): no error, the bootstrap averages over the blocks defined there and counts them.
+TEST(FieldsFile, UndefinedBlockValuesAreCountedNotFatal) {
+  TempDir dir;
+  SyntheticSpec sp;
+  sp.blocks = 5;
+  for (Defect defect : {Defect::EmptyInBlock0, Defect::NaNInBlock0}) {
+    sp.defect = defect;
+    const SyntheticTruth t = write_synthetic_fields(dir / "f.h5", sp);
+    const FieldsData d = load_fields(dir / "f.h5");
+    EXPECT_EQ(d.block_values, 5 * 2 * t.layer_points);
+    EXPECT_EQ(d.block_undefined, defect == Defect::EmptyInBlock0 ? 2u : 1u);
+    const BootstrapResult b = bootstrap_blocks(d, 50, 2, FitOptions{}, false);
+    EXPECT_TRUE(b.done) << b.note;
+    EXPECT_EQ(b.failed, 0);
+  }
+}
+
 // A later minor version and NaN outside the layer are fine.
 TEST(FieldsFile, AcceptsMinorVersionsAndNaNOutsideTheLayer) {
   TempDir dir;
