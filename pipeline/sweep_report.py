@@ -50,13 +50,23 @@ def err(values):
     return a if np.isfinite(a).any() else None
 
 
+def ar_axis(ax, ar):
+    """AR on a log axis when the sweep spans oblate and prolate shapes (AR = 0.1 and 10 are
+    equally far from a sphere), with the sphere marked."""
+    if ar.min() > 0 and ar.max() / ar.min() > 3:
+        ax.set_xscale("log")
+        ax.set_xticks(ar)
+        ax.set_xticklabels([f"{a:g}" for a in ar])
+    ax.axvline(1, color="0.8", lw=0.7, ls=":")
+    ax.set_xlabel("AR")
+
+
 def figures(rows, out):
     ar = np.array([r["AR"] for r in rows])
     fig, ax = plt.subplots(figsize=(5, 3.6))
     ax.errorbar(ar, [r["S"] for r in rows], yerr=err(r["S_sem"] for r in rows), fmt="o-", capsize=3)
     ax.axhline(0, color="0.5", lw=0.7)
-    ax.axvline(1, color="0.8", lw=0.7, ls=":")
-    ax.set_xlabel("AR")
+    ar_axis(ax, ar)
     ax.set_ylabel("S (mean ± sem)")
     ax.set_title("Segregation index against aspect ratio (Fig. 4)", fontsize=9)
     fig.tight_layout()
@@ -74,8 +84,8 @@ def figures(rows, out):
         ax.scatter(ar[s < 0], v[s < 0], marker="o", color="tab:red", label="S < 0 (spheres inwards)")
         ax.axhline(0, color="0.5", lw=0.7)
         ax.set_ylabel(lab + " (spheres)")
+        ar_axis(ax, ar)
     axes[0].legend(fontsize=7)
-    axes[-1].set_xlabel("AR")
     fig.suptitle("Segregation mechanisms over the flowing layer against AR (Fig. 7)", fontsize=9)
     fig.tight_layout()
     fig.savefig(os.path.join(out, "Phi_vs_AR.png"), dpi=150)
@@ -83,11 +93,11 @@ def figures(rows, out):
 
     fig, ax = plt.subplots(figsize=(5, 3.6))
     c = np.array([r["c"] for r in rows])
-    ax.errorbar(ar - 0.02, c, yerr=err(r["sigma_c_covariance"] for r in rows), fmt="o", capsize=3,
+    ax.errorbar(ar * 0.98, c, yerr=err(r["sigma_c_covariance"] for r in rows), fmt="o", capsize=3,
                 label="σ: Ceres covariance")
-    ax.errorbar(ar + 0.02, c, yerr=err(r["sigma_c_bootstrap"] for r in rows), fmt="s", capsize=3,
+    ax.errorbar(ar * 1.02, c, yerr=err(r["sigma_c_bootstrap"] for r in rows), fmt="s", capsize=3,
                 label="σ: bootstrap over time blocks")
-    ax.set_xlabel("AR")
+    ar_axis(ax, ar)
     ax.set_ylabel("drag coefficient c")
     ax.legend(fontsize=7)
     fig.tight_layout()
