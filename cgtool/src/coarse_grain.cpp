@@ -2,6 +2,7 @@
 #include "coarse_grain.hpp"
 
 #include "errors.hpp"
+#include "h5io.hpp"
 #include "segregation.hpp"
 #include "trajectory.hpp"
 
@@ -9,6 +10,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <future>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
@@ -21,7 +23,7 @@ using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // Frames per batch: one hyperslab read per dataset per batch.
-constexpr std::int64_t kBatch = 32;
+constexpr std::int64_t kBatch = 64;
 // Thread-private sums are used only when they stay small (doubles per thread).
 constexpr std::size_t kMaxPrivateDoubles = std::size_t{64} << 20;
 
@@ -140,57 +142,81 @@ RunResult coarse_grain(const std::string& input, const Options& o, int threads, 
   std::vector<Sums> priv(nthreads);
   for (auto& s : priv) s.allocate(nc, G, mom, kin, con);
   std::vector<Segment> segments;
-  FrameBatch batch;
-  double t_read = 0, t_part = 0, t_cont = 0, t_reduce = 0;
+  double t_read = 0, t_wait = 0, t_part = 0, t_cont = 0, t_reduce = 0;
   auto last_progress = Clock::now();
   const auto t_stream = Clock::now();
+  // Batches: consecutive selected frames of one time block and one cycle through the window.
+  auto batch_size = [&](std::int64_t q) {
+    const int b = block_of(q);
+    std::int64_t count = std::min({kBatch, n - q, nw - q % nw});
+    while (count > 1 && block_of(q + count - 1) != b) --count;
+    return count;
+  };
+  // Reading runs one batch ahead of the coarse graining, on its own thread.
+  auto read_batch = [&](std::int64_t q, FrameBatch* out) {
+    h5io::silence_errors();
+    const auto ta = Clock::now();
+    reader.read(f0 + (q % nw) * stride, batch_size(q), stride, con, *out);
+    for (double& t : out->time) t += static_cast<double>(q / nw) * window_span;
+    return since(ta);
+  };
+  FrameBatch buf[2];
+  int cur = 0;
+  t_read += read_batch(0, &buf[0]);
   std::int64_t q = 0;
   while (q < n) {
-    // A batch: consecutive selected frames of one (block, half rotation) segment.
+    const std::int64_t count = buf[cur].count, q_next = q + count;
+    std::future<double> ahead;
+    if (q_next < n) ahead = std::async(std::launch::async, read_batch, q_next, &buf[1 - cur]);
+    const FrameBatch& batch = buf[cur];
     const int b = block_of(q);
-    const std::int64_t qw = q % nw, cycle = q / nw;
-    std::int64_t count = std::min({kBatch, n - q, nw - qw});
-    while (count > 1 && block_of(q + count - 1) != b) --count;
-    t0 = Clock::now();
-    reader.read(f0 + qw * stride, count, stride, con, batch);
-    for (double& t : batch.time) t += static_cast<double>(cycle) * window_span;
-    int h = half_of(batch.time[0]);
-    std::int64_t same = 1;
-    while (same < count && half_of(batch.time[same]) == h) ++same;
-    t_read += since(t0);
-    if (segments.empty() || segments.back().block != b || segments.back().half != h) {
-      segments.push_back(Segment{b, h, {}});
-      segments.back().sums.allocate(nc, G, mom, kin, con);
-    }
-    Sums& seg = segments.back().sums;
-    // Frames of the batch in parallel into private sums (static schedule: deterministic).
-    const int nt = static_cast<int>(std::min<std::int64_t>(nthreads, same));
-    for (int t = 0; t < nt; ++t) priv[t].zero();
-    double part = 0, cont = 0;
+    // Sub-batches of one half rotation, each into its (block, half) segment.
+    for (std::int64_t s0 = 0; s0 < count;) {
+      const int h = half_of(batch.time[s0]);
+      std::int64_t s1 = s0 + 1;
+      while (s1 < count && half_of(batch.time[s1]) == h) ++s1;
+      if (segments.empty() || segments.back().block != b || segments.back().half != h) {
+        segments.push_back(Segment{b, h, {}});
+        segments.back().sums.allocate(nc, G, mom, kin, con);
+      }
+      Sums& seg = segments.back().sums;
+      // Frames in parallel into private sums (static schedule: deterministic for a thread count).
+      const int nt = static_cast<int>(std::min<std::int64_t>(nthreads, s1 - s0));
+      for (int t = 0; t < nt; ++t) priv[t].zero();
+      double part = 0, cont = 0;
 #pragma omp parallel for num_threads(nt) schedule(static) reduction(+ : part, cont) if (nt > 1)
-    for (std::int64_t k = 0; k < same; ++k) {
-      Sums& s = priv[omp_get_thread_num()];
-      const std::size_t nb = static_cast<std::size_t>(m.n_bulk);
-      auto ta = Clock::now();
-      dep.add_particles(batch.position.data() + 3 * nb * k, batch.velocity.data() + 3 * nb * k, s);
-      auto tb = Clock::now();
-      if (con)
-        dep.add_contacts(batch.position.data() + 3 * nb * k, batch.ci.data() + batch.row0[k], batch.cj.data() + batch.row0[k],
-                         batch.point.data() + 3 * batch.row0[k], batch.force.data() + 3 * batch.row0[k],
-                         static_cast<std::size_t>(batch.row0[k + 1] - batch.row0[k]), s);
-      part += std::chrono::duration<double>(tb - ta).count();
-      cont += since(tb);
-      const double t = batch.time[k];
-      s.t_first = s.frames > 0 ? std::min(s.t_first, t) : t;
-      s.t_last = s.frames > 0 ? std::max(s.t_last, t) : t;
-      ++s.frames;
+      for (std::int64_t k = s0; k < s1; ++k) {
+        Sums& sm = priv[omp_get_thread_num()];
+        const std::size_t nb = static_cast<std::size_t>(m.n_bulk);
+        const auto ta = Clock::now();
+        dep.add_particles(batch.position.data() + 3 * nb * k, batch.velocity.data() + 3 * nb * k, sm);
+        const auto tb = Clock::now();
+        if (con)
+          dep.add_contacts(batch.position.data() + 3 * nb * k, batch.ci.data() + batch.row0[k],
+                           batch.cj.data() + batch.row0[k], batch.point.data() + 3 * batch.row0[k],
+                           batch.force.data() + 3 * batch.row0[k],
+                           static_cast<std::size_t>(batch.row0[k + 1] - batch.row0[k]), sm);
+        part += std::chrono::duration<double>(tb - ta).count();
+        cont += since(tb);
+        const double t = batch.time[k];
+        sm.t_first = sm.frames > 0 ? std::min(sm.t_first, t) : t;
+        sm.t_last = sm.frames > 0 ? std::max(sm.t_last, t) : t;
+        ++sm.frames;
+      }
+      t_part += part;
+      t_cont += cont;
+      t0 = Clock::now();
+      for (int t = 0; t < nt; ++t) seg.add(priv[t]);
+      t_reduce += since(t0);
+      s0 = s1;
     }
-    t_part += part;
-    t_cont += cont;
-    t0 = Clock::now();
-    for (int t = 0; t < nt; ++t) seg.add(priv[t]);
-    t_reduce += since(t0);
-    q += same;
+    q = q_next;
+    if (ahead.valid()) {
+      t0 = Clock::now();
+      t_read += ahead.get();
+      t_wait += since(t0);
+      cur = 1 - cur;
+    }
     if (progress && since(last_progress) > 2.0) {
       progress_line(q, n, since(t_stream), false);
       last_progress = Clock::now();
@@ -200,6 +226,7 @@ RunResult coarse_grain(const std::string& input, const Options& o, int threads, 
   r.frames = n;
   r.window_frames = nw;
   r.stage_seconds["read"] = t_read;
+  r.stage_seconds["read_wait"] = t_wait;
   r.stage_seconds["particles"] = t_part;
   r.stage_seconds["contacts"] = t_cont;
   r.stage_seconds["reduce"] = t_reduce;
