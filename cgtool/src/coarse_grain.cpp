@@ -15,6 +15,8 @@
 #include <cstdio>
 #include <numbers>
 
+#include <unistd.h>
+
 namespace tumbler::cg {
 
 namespace {
@@ -71,10 +73,12 @@ std::vector<std::string> requested_fields(const Options& o, const TrajectoryMeta
 
 void progress_line(std::int64_t done, std::int64_t total, double elapsed, bool final) {
   const double eta = done > 0 ? elapsed * static_cast<double>(total - done) / static_cast<double>(done) : 0.0;
-  std::fprintf(stderr, "\rtumbler-cg: %lld/%lld frames (%.1f %%), %.1f s elapsed, ETA %.0f s   %s",
+  // On a terminal the line is rewritten in place; in a log, one line every update.
+  static const bool tty = isatty(fileno(stderr)) != 0;
+  std::fprintf(stderr, "%stumbler-cg: %lld/%lld frames (%.1f %%), %.1f s elapsed, ETA %.0f s%s", tty ? "\r" : "",
                static_cast<long long>(done), static_cast<long long>(total),
                total > 0 ? 100.0 * static_cast<double>(done) / static_cast<double>(total) : 100.0, elapsed, eta,
-               final ? "\n" : "");
+               final || !tty ? "\n" : "   ");
   std::fflush(stderr);
 }
 

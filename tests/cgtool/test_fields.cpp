@@ -105,6 +105,66 @@ TEST(Fields, DensityAndMomentumIntegralsAreMassAndMomentum) {
   }
 }
 
+TEST(Fields, ThreeDimensionalPeriodicBoxConservesMassMomentumAndVirial) {
+  // Full 3D on a fully periodic box 2.5³ (c = 1 > half the box: every particle meets several of
+  // its images): the grid sums over the box are the total mass, momentum and contact virial.
+  // Grid spacing c/32: the lattice-sum error of the Lucy kernel is ~3e-8 there.
+  const std::string dir = cgtest::temp_dir("periodic3d");
+  Scene sc;
+  sc.lo = V3{0, 0, 0};
+  sc.edges = V3{2.5, 2.5, 2.5};
+  sc.periodic = {true, true, true};
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> pos(0.0, 2.5), vel(-1.0, 1.0);
+  std::vector<Frame> frames(2);
+  for (int p = 0; p < 6; ++p) {
+    sc.bulk_species.push_back(p % 2);
+    sc.bulk_mass.push_back(1.0 + 0.1 * p);
+  }
+  for (Frame& f : frames)
+    for (int p = 0; p < 6; ++p) {
+      f.x.push_back(V3{pos(rng), pos(rng), pos(rng)});
+      f.v.push_back(V3{vel(rng), vel(rng), vel(rng)});
+    }
+  // A contact across the periodic boundary: i near x = 0, j's nearest image beyond x = 0.
+  for (Frame& f : frames) {
+    f.x[0] = V3{0.2, 1.0, 1.2};
+    f.x[1] = V3{2.4, 1.1, 1.3};  // image at x = −0.1
+    Contact ct;
+    ct.i = 0;
+    ct.j = 1;
+    ct.point = V3{0.05, 1.05, 1.25};
+    ct.force = V3{0.7, -0.1, 0.2};
+    f.contacts.push_back(ct);
+  }
+  sc.n_fixed = 0;
+  cgtest::write_trajectory(dir + "/t.h5", sc, frames);
+  Options o;
+  o.xyz = true;
+  o.nx = o.nz = 80;
+  o.ny = 80;
+  o.fields = {"density", "momentum", "contact_stress"};
+  o.fields_given = true;
+  RunResult r = coarse_grain(dir + "/t.h5", o, 2, false);
+  const double cell = r.grid.dx * r.grid.dy * r.grid.dz;
+  long double mass = 0, mom[3] = {0, 0, 0};
+  for (const Frame& f : frames)
+    for (int p = 0; p < 6; ++p) {
+      mass += sc.bulk_mass[p] / 2.0L;
+      for (int a = 0; a < 3; ++a) mom[a] += sc.bulk_mass[p] * f.v[p][a] / 2.0L;
+    }
+  const auto& F = r.total.data.at("bulk");
+  EXPECT_NEAR(static_cast<double>(grid_sum(F.at("density"), 1, 0) * cell / mass), 1.0, 1e-7);
+  for (int a = 0; a < 3; ++a)
+    EXPECT_NEAR(static_cast<double>(grid_sum(F.at("momentum"), 3, a) * cell), static_cast<double>(mom[a]), 1e-7);
+  // Virial of the contact: F ⊗ (x_i − x_j) with x_j the image nearest x_i (x_j − x_i = (−0.3, 0.1, 0.1)).
+  const double d[3] = {-0.3, 0.1, 0.1}, f[3] = {0.7, -0.1, 0.2};
+  const auto& cs = F.at("contact_stress");
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b)
+      EXPECT_NEAR(static_cast<double>(grid_sum(cs, 9, 3 * a + b) * cell), -f[a] * d[b], 1e-7) << a << b;
+}
+
 TEST(Fields, ContactStressIntegralIsTheVirial) {
   // ∫σ^c dA · L = −Σ f ⊗ b over the branches (each line integral of the kernel integrates to 1).
   const std::string dir = cgtest::temp_dir("virial");
