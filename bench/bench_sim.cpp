@@ -43,10 +43,17 @@ int main(int argc, char** argv) {
     std::snprintf(name, sizeof name, "drum-AR%g-warm%g.h5", ar, warmup);
     const std::string path = (fs::path(cache) / name).string();
     State start;
+    bool cached = false;
     if (fs::exists(path)) {
-      start = read_checkpoint(path).state;
-      std::fprintf(stderr, "bench-sim: starting from cached %s (t = %.1f)\n", path.c_str(), start.time);
-    } else {
+      try {
+        start = read_checkpoint(path).state;
+        cached = true;
+        std::fprintf(stderr, "bench-sim: starting from cached %s (t = %.1f)\n", path.c_str(), start.time);
+      } catch (const std::exception& e) {  // e.g. written by an older build
+        std::fprintf(stderr, "bench-sim: cannot use the cache (%s); filling again\n", e.what());
+      }
+    }
+    if (!cached) {
       std::fprintf(stderr, "bench-sim: filling the drum (cached afterwards in %s)\n", path.c_str());
       Simulation fill(scene.model, scene.initial);
       fill.advance_stage();

@@ -1,6 +1,6 @@
 // Checkpoints: every field of State, plus the scene it belongs to, in one HDF5 file.
 //
-// Layout: root attributes `format_version` = [1, 1] and `kind` = "tumbler-checkpoint";
+// Layout: root attributes `format_version` = [1, 2] and `kind` = "tumbler-checkpoint";
 // /model/{resolved_toml, scene_text, scene_path} (strings); /state/<field> one dataset per State
 // field (scalars as scalar datasets, per-particle Vec3 arrays as [n, 3] float64, the Verlet pairs
 // as parallel arrays pair_i, pair_j, pair_xi, pair_f_prev, pair_in_contact, pair_warm,
@@ -32,7 +32,7 @@ namespace tumbler {
 namespace {
 
 constexpr std::int32_t kCheckpointMajor = 1;
-constexpr std::int32_t kCheckpointMinor = 1;  // 1.1: orientations, pair warm starts, insertion rounds
+constexpr std::int32_t kCheckpointMinor = 2;  // 1.1: orientations, pair warm starts; 1.2: insertion rounds
 constexpr const char* kKind = "tumbler-checkpoint";
 
 static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 arrays are written as [n, 3] doubles");
