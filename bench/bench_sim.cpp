@@ -86,6 +86,16 @@ int main(int argc, char** argv) {
     for (int k = 0; k < static_cast<int>(Timer::Count); ++k)
       std::printf("%-28s %10.3f %10.4f\n", kTimerNames[k], t.seconds[k], 1e3 * t.seconds[k] / steps);
     std::printf("%-28s %10.3f %10.4f\n", "total", wall, 1e3 * wall / steps);
+    nlohmann::json kernels;
+    for (int k = 1; k < kPairTypeCount; ++k) {
+      const KernelCounters& kc = sim.counters().kernel[k];
+      const double calls = static_cast<double>(kc.calls);
+      kernels[kPairTypeNames[k]] = {{"calls_per_step", calls / static_cast<double>(steps)},
+                                    {"ns_per_call", calls > 0 ? 1e9 * t.seconds[static_cast<int>(contact_timer(static_cast<PairType>(k)))] / calls : 0.0},
+                                    {"mean_iterations", calls > 0 ? static_cast<double>(kc.iterations) / calls : 0.0},
+                                    {"fallbacks", kc.fallbacks},
+                                    {"failures", kc.failures}};
+    }
     nlohmann::json j;
     j["ms_per_step"] = 1e3 * wall / static_cast<double>(steps);
     j["threads"] = threads;
@@ -95,6 +105,7 @@ int main(int argc, char** argv) {
     j["n_wall"] = sim.state().n() - sim.state().n_bulk;
     j["aspect_ratio"] = ar;
     j["neighbour_list_builds"] = sim.counters().list_builds;
+    if (!sim.model().all_spheres()) j["pair_kernels"] = kernels;
     std::printf("%s\n", j.dump().c_str());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench-sim: %s\n", e.what());

@@ -153,10 +153,9 @@ double fallback_root(const Pair& P, Vec3& x, int& iters) {
   return t;
 }
 
-Mat3 shape_matrix(const Eigen::Matrix3d& rot, const ShapeDesc& s, double power) {
-  const Vec3 d(std::pow(s.a, power), std::pow(s.b, power), std::pow(s.c, power));
-  return rot * d.asDiagonal() * rot.transpose();
-}
+// R diag(d) R^T, with d the squared semi-axes (M^-1) or their inverses (M).
+Mat3 shape_matrix(const Eigen::Matrix3d& rot, const Vec3& d) { return rot * d.asDiagonal() * rot.transpose(); }
+Vec3 squared_axes(const ShapeDesc& s) { return Vec3(s.a * s.a, s.b * s.b, s.c * s.c); }
 
 // delta, n, p from the midway point x (relative to c_A).
 ContactGeometry geometry_at(const Pair& P, const Vec3& x, const Vec3& ca, const Mat3& inv_a,
@@ -181,9 +180,9 @@ EllipsoidPairContact ellipsoid_ellipsoid(const ShapeDesc& ea, const Pose& pa, co
   require_ellipsoid(ea);
   require_ellipsoid(eb);
   const Mat3 ra = pa.q.toRotationMatrix(), rb = pb.q.toRotationMatrix();
-  Pair P{shape_matrix(ra, ea, -2.0), shape_matrix(rb, eb, -2.0), pb.x - pa.x,
+  Pair P{shape_matrix(ra, squared_axes(ea).cwiseInverse()), shape_matrix(rb, squared_axes(eb).cwiseInverse()), pb.x - pa.x,
          std::max(ea.bounding_radius(), eb.bounding_radius())};
-  const Mat3 inv_a = shape_matrix(ra, ea, 2.0), inv_b = shape_matrix(rb, eb, 2.0);
+  const Mat3 inv_a = shape_matrix(ra, squared_axes(ea)), inv_b = shape_matrix(rb, squared_axes(eb));
   EllipsoidPairContact out;
   if (P.cb.squaredNorm() == 0.0) {  // coincident centres: every direction is as good
     out.midway = pa.x;
