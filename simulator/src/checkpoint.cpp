@@ -1,14 +1,16 @@
 // Checkpoints: every field of State, plus the scene it belongs to, in one HDF5 file.
 //
-// Layout: root attributes `format_version` = [1, 2] and `kind` = "tumbler-checkpoint";
+// Layout: root attributes `format_version` = [1, 3] and `kind` = "tumbler-checkpoint";
 // /model/{resolved_toml, scene_text, scene_path} (strings); /state/<field> one dataset per State
 // field (scalars as scalar datasets, per-particle Vec3 arrays as [n, 3] float64, the Verlet pairs
 // as parallel arrays pair_i, pair_j, pair_xi, pair_f_prev, pair_in_contact, pair_warm,
-// pair_has_warm with their count n_pairs; orientations as [n, 4]). Doubles are stored as IEEE float64 little endian, which on x86-64 is the memory
+// pair_has_warm, pair_gap with their count n_pairs; orientations as [n, 4]). Doubles are stored as IEEE float64 little endian, which on x86-64 is the memory
 // format itself, so every bit (signed zeros, NaN payloads) comes back.
 //
-// Adding a State field is one line in kFields below (name and member pointer); the same line
-// writes and reads it. Types handled by put/get: int, bool, Stage, std::int64_t, double,
+// Adding a State field is one line in kFields below (name and member pointer, and the minor
+// version that added it); the same line writes and reads it. Files of an older minor version are
+// read with State's defaults for the fields they lack (spheres-only 1.0 files: identity
+// orientations; pair gaps 0, i.e. evaluate). Types handled by put/get: int, bool, Stage, std::int64_t, double,
 // std::string, std::vector<int>, std::vector<Vec3>, std::vector<Quaterniond>, and vectors of
 // Pair members.
 //
@@ -32,7 +34,8 @@ namespace tumbler {
 namespace {
 
 constexpr std::int32_t kCheckpointMajor = 1;
-constexpr std::int32_t kCheckpointMinor = 2;  // 1.1: orientations, pair warm starts; 1.2: insertion rounds
+constexpr std::int32_t kCheckpointMinor = 3;  // 1.1: orientations, pair warm starts; 1.2: insertion
+                                              // rounds; 1.3: pair gap bounds
 constexpr const char* kKind = "tumbler-checkpoint";
 
 static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 arrays are written as [n, 3] doubles");
@@ -112,7 +115,12 @@ struct Field {
   const char* name;
   void (*write)(h5::Group&, const char*, const State&);
   void (*read)(const h5::Group&, const char*, State&);
+  int since = 0;  // the minor version that added it; older files keep State's default
 };
+constexpr Field since(int minor, Field f) {
+  f.since = minor;
+  return f;
+}
 
 template <auto M>
 constexpr Field member(const char* name) {
@@ -168,7 +176,7 @@ const Field kFields[] = {
     member<&State::a_prev>("a_prev"),
     member<&State::alpha_prev>("alpha_prev"),
     member<&State::x_ref>("x_ref"),
-    member<&State::q>("q"),
+    since(1, member<&State::q>("q")),
     member<&State::n_bulk>("n_bulk"),
     pair_count("n_pairs"),
     pair_member<&Pair::i>("pair_i"),
@@ -176,8 +184,9 @@ const Field kFields[] = {
     pair_member<&Pair::xi>("pair_xi"),
     pair_member<&Pair::f_prev>("pair_f_prev"),
     pair_member<&Pair::in_contact>("pair_in_contact"),
-    pair_member<&Pair::warm>("pair_warm"),
-    pair_member<&Pair::has_warm>("pair_has_warm"),
+    since(1, pair_member<&Pair::warm>("pair_warm")),
+    since(1, pair_member<&Pair::has_warm>("pair_has_warm")),
+    since(3, pair_member<&Pair::gap>("pair_gap")),
     member<&State::x_at_build>("x_at_build"),
     member<&State::list_valid>("list_valid"),
     member<&State::step>("step"),
@@ -188,8 +197,8 @@ const Field kFields[] = {
     member<&State::wall_omega>("wall_omega"),
     member<&State::frames_written>("frames_written"),
     member<&State::rng_state>("rng_state"),
-    member<&State::pending_insert>("pending_insert"),
-    member<&State::insert_rounds>("insert_rounds"),
+    since(2, member<&State::pending_insert>("pending_insert")),
+    since(2, member<&State::insert_rounds>("insert_rounds")),
 };
 
 // fsync a file or directory; failures to sync are reported, except on filesystems that cannot
@@ -244,11 +253,12 @@ Checkpoint read_checkpoint(const std::string& path) {
   if (!root.has_attr("format_version") || !root.has_attr("kind") || root.attr_string("kind") != kKind)
     throw std::runtime_error("'" + path + "' is not a tumbler checkpoint");
   std::vector<std::int32_t> v = root.attr_vector<std::int32_t>("format_version");
-  if (v != std::vector<std::int32_t>{kCheckpointMajor, kCheckpointMinor}) {
+  if (v.size() != 2 || v[0] != kCheckpointMajor || v[1] > kCheckpointMinor || v[1] < 0) {
     std::string got;
     for (std::size_t k = 0; k < v.size(); ++k) got += (k ? "." : "") + std::to_string(v[k]);
     throw std::runtime_error("checkpoint '" + path + "' has format version " + got + "; this build reads " +
-                             std::to_string(kCheckpointMajor) + "." + std::to_string(kCheckpointMinor));
+                             std::to_string(kCheckpointMajor) + ".0 to " + std::to_string(kCheckpointMajor) +
+                             "." + std::to_string(kCheckpointMinor));
   }
   Checkpoint c;
   h5::Group m = root.group("model");
@@ -256,7 +266,9 @@ Checkpoint read_checkpoint(const std::string& path) {
   c.scene_text = m.read_string("scene_text");
   c.scene_path = m.read_string("scene_path");
   h5::Group s = root.group("state");
-  for (const Field& field : kFields) field.read(s, field.name, c.state);
+  for (const Field& field : kFields)
+    if (field.since <= v[1]) field.read(s, field.name, c.state);
+  if (c.state.q.size() != c.state.x.size()) c.state.q.assign(c.state.x.size(), Eigen::Quaterniond::Identity());
   return c;
 }
 

@@ -40,8 +40,8 @@ namespace {
 // The geometry of pair k of a given type, or false if the broad phase finds it apart (only asked
 // for pairs not in contact at the previous step). `d` is x_j - x_i (nearest image).
 template <PairType T>
-bool pair_geometry_at(const State& state, Pair& pr, const Species& si, const Species& sj, const Vec3& d,
-                      ContactGeometry& g, KernelCounters& kc) {
+bool pair_geometry_at(const State& state, double model_dt, Pair& pr, const Species& si, const Species& sj,
+                      const Vec3& d, ContactGeometry& g, KernelCounters& kc) {
   const int i = pr.i, j = pr.j;
   if constexpr (T == PairType::SphereSphere) {
     const double reach = si.radius + sj.radius;
@@ -50,9 +50,25 @@ bool pair_geometry_at(const State& state, Pair& pr, const Species& si, const Spe
     return true;
   } else {
     const double reach = si.radius + sj.radius;  // bounding spheres first
-    if (!pr.in_contact && d.squaredNorm() >= reach * reach) return false;
+    if (!pr.in_contact && d.squaredNorm() >= reach * reach) {
+      pr.gap = 0.0;  // no longer tracked: evaluate when the bounding spheres meet again
+      return false;
+    }
+    if (!pr.in_contact && pr.gap > 0.0) {
+      // Conservative advancement: the surfaces were at least `gap` apart; in one step no point of
+      // body p moves more than dt (|v_p| + |w_p| r_p) (r_p: bounding radius; 1.01 covers the
+      // change of w within a free rotation, which keeps |L| and the energy).
+      const double dt = model_dt;
+      const double approach = dt * (state.v[i].norm() + state.v[j].norm() +
+                                    1.01 * (state.w[i].norm() * si.radius + state.w[j].norm() * sj.radius));
+      pr.gap -= approach;
+      if (pr.gap > 0.0) return false;
+    }
     const Pose a{state.x[i], state.q[i]}, b{state.x[i] + d, state.q[j]};
-    if (!pr.in_contact && !pair_may_touch(si, a, sj, b, 0.0)) return false;
+    if (!pr.in_contact && !pair_may_touch(si, a, sj, b, 0.0)) {
+      pr.gap = 0.0;
+      return false;
+    }
     PairCall call;
     if constexpr (T == PairType::SpheroidSpheroid) {
       // The warm start lives in i's body frame, so it follows i as it moves and turns.
@@ -65,6 +81,9 @@ bool pair_geometry_at(const State& state, Pair& pr, const Species& si, const Spe
       g = si.is_sphere() ? kernel_sphere_spheroid(si, a, sj, b, call) : kernel_spheroid_sphere(si, a, sj, b, call);
     }
     kc.add(call);
+    // -delta is the gap between the projections of the bodies on n, a lower bound on their
+    // distance; keep it, less a relative 1e-9 for round-off, until the bodies may have closed it.
+    pr.gap = g.delta < 0.0 ? -g.delta * (1.0 - 1e-9) : 0.0;
     return true;
   }
 }
@@ -90,7 +109,7 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
       const Vec3 d = min_image(model.domain, state.x[i], state.x[j]);
       out.state[k] = kApart;
       ContactGeometry g;
-      if (!pair_geometry_at<T>(state, pr, si, sj, d, g, kc)) continue;  // neither now nor before
+      if (!pair_geometry_at<T>(state, dt, pr, si, sj, d, g, kc)) continue;  // neither now nor before
 
       const Vec3 bi = g.point - state.x[i], bj = g.point - (state.x[i] + d);  // branches from the centres
       const ContactLaw& law = model.law(state.species[i], state.species[j]);

@@ -26,6 +26,8 @@ struct Pair {
   Vec3 xi = Vec3::Zero();          // tangential spring (history), in the current tangent plane
   Vec3 f_prev = Vec3::Zero();      // previous step's non-elastic force on i (for entry/exit correction)
   Vec3 warm = Vec3::Zero();        // spheroid pairs: the last midway point, in i's body frame
+  double gap = 0.0;                // spheroid pairs: a lower bound on the distance between the
+                                   // surfaces (0: unknown, evaluate); see forces.cpp
   bool has_warm = false;           // (the kernel's warm start; false: start cold)
   bool in_contact = false;         // overlapping at the previous step
 };

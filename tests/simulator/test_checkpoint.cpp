@@ -73,6 +73,7 @@ State make_state(int n_bulk, int n_fixed, int n_pairs, std::uint64_t seed) {
     p.in_contact = k % 3 != 0;
     p.warm = random_vec();
     p.has_warm = k % 2 == 0;
+    p.gap = random_double();
     s.pairs.push_back(p);
   }
   s.list_valid = n_pairs > 0;
@@ -132,6 +133,7 @@ void expect_identical(const State& a, const State& b) {
     EXPECT_EQ(a.pairs[k].in_contact, b.pairs[k].in_contact);
     EXPECT_EQ(std::memcmp(a.pairs[k].warm.data(), b.pairs[k].warm.data(), sizeof(Vec3)), 0) << "warm " << k;
     EXPECT_EQ(a.pairs[k].has_warm, b.pairs[k].has_warm);
+    EXPECT_EQ(std::memcmp(&a.pairs[k].gap, &b.pairs[k].gap, sizeof(double)), 0) << "gap " << k;
   }
   EXPECT_EQ(a.list_valid, b.list_valid);
   EXPECT_EQ(a.step, b.step);
@@ -150,7 +152,7 @@ TEST(Checkpoint, StateFieldsAreKnown) {
   // If this fails, State gained (or lost) a field: add it to kFields in checkpoint.cpp and to
   // expect_identical / make_state here, then update the size below.
   EXPECT_EQ(sizeof(State), 424u);  // x86-64, libstdc++
-  EXPECT_EQ(sizeof(Pair), 88u);     // and Pair: add new members to the pair_member lines
+  EXPECT_EQ(sizeof(Pair), 96u);     // and Pair: add new members to the pair_member lines
 }
 
 TEST(Checkpoint, RoundTripsEveryFieldBitForBit) {

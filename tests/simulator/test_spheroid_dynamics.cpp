@@ -230,6 +230,39 @@ TEST(SpheroidGas, ElasticFrictionlessConservesMomentumAndEnergyWithinBound) {
   EXPECT_EQ(stiff.kernel_failures, 0u);
 }
 
+// The contact passes skip pairs whose surfaces are certainly apart (the gap bound of forces.cpp);
+// they must never skip a touching pair. Brute force over all pairs with the exact kernels, every
+// step of the elastic gas below. (A version that kept a pair's bound while its bounding spheres
+// were apart missed a contact at step 12 501.)
+TEST(SpheroidGas, SkippedPairsNeverTouch) {
+  const ContactLaw law = law_from(1.0, 0.05, 0.5, 0.0);
+  Model m = box_model({spheroid("prolate", 2.0, 0.5, 1.0), spheroid("oblate", 0.5, 0.5, 1.0), sphere("ball", 0.5, 1.0)},
+                      law, 0.05 / 50, Vec3(0, 0, 0), Vec3(7, 7, 7), {true, true, true}, Vec3::Zero(), 100.0);
+  m.schedule.insert_count = {30, 30, 30};
+  m.schedule.insert_speed = 1.0;
+  m.seed = 5;
+  Simulation sim(m, State{});
+  sim.advance_stage();
+  long checks = 0, touching = 0;
+  for (int k = 1; k <= 20000; ++k) {
+    sim.step();
+    const State& s = sim.state();
+    long brute = 0;
+    for (int i = 0; i < s.n_bulk; ++i)
+      for (int j = i + 1; j < s.n(); ++j) {
+        const Species &si = m.species[s.species[i]], &sj = m.species[s.species[j]];
+        const Vec3 d = min_image(m.domain, s.x[i], s.x[j]);
+        if (d.norm() >= si.radius + sj.radius) continue;
+        brute += pair_geometry(si, Pose{s.x[i], s.q[i]}, sj, Pose{s.x[i] + d, s.q[j]}).delta > 0.0;
+      }
+    ASSERT_EQ(sim.counters().contacts_last, brute) << "step " << k;
+    ++checks;
+    touching += brute;
+  }
+  EXPECT_EQ(checks, 20000);
+  EXPECT_GT(touching, 20000);  // contacts were there to miss
+}
+
 namespace {
 
 // Largest |E_after / E_before - 1| over oblique elastic frictionless collisions of two prolate
