@@ -11,5 +11,9 @@ target_link_libraries(tumbler_cg PUBLIC OpenMP::OpenMP_CXX ${HDF5_C_LIBRARIES}
 target_compile_definitions(tumbler_cg PUBLIC ${HDF5_C_DEFINITIONS}
                            TUMBLER_VERSION="${PROJECT_VERSION}")
 
+# The contact-stress loops are vectorised (lucy_simd.hpp): sqrt vectorises only without errno,
+# and selects between values only without trapping math (cgtool never reads FP exceptions).
+target_compile_options(tumbler_cg PRIVATE -fno-math-errno -fno-trapping-math)
+
 add_executable(tumbler-cg src/main.cpp)
 target_link_libraries(tumbler-cg PRIVATE tumbler_cg CLI11::CLI11)

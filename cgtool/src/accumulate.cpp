@@ -2,6 +2,8 @@
 // grid points within the kernel's cut-off.
 #include "accumulate.hpp"
 
+#include "lucy_simd.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -98,6 +100,36 @@ void Depositor::images(const double* lo, const double* hi, double (*shifts)[3], 
       }
 }
 
+constexpr int kChunk = 64;
+
+template <class F>
+void Depositor::chunks(const double* lo, const double* hi, const double* sh, const double* a, F&& f) const {
+  int i0, i1, j0 = 0, j1 = 0, k0, k1;
+  Grid::range(lo[0] + sh[0], hi[0] + sh[0], g_.x0, g_.dx, g_.nx, i0, i1);
+  Grid::range(lo[2] + sh[2], hi[2] + sh[2], g_.z0, g_.dz, g_.nz, k0, k1);
+  if (g_.xyz) Grid::range(lo[1] + sh[1], hi[1] + sh[1], g_.y0, g_.dy, g_.ny, j0, j1);
+  alignas(64) double vx[kChunk], vy[kChunk], vz[kChunk];
+  std::size_t idx[kChunk];
+  int n = 0;
+  const double ax = a[0] + sh[0], ay = a[1] + sh[1], az = a[2] + sh[2];
+  for (int k = k0; k <= k1; ++k)
+    for (int j = j0; j <= j1; ++j) {
+      const double dz = g_.z(k) - az, dy = g_.xyz ? g_.y(j) - ay : 0.0;
+      const std::size_t row = g_.index(0, j, k);
+      for (int i = i0; i <= i1; ++i) {
+        vx[n] = g_.x(i) - ax;
+        vy[n] = dy;
+        vz[n] = dz;
+        idx[n] = row + i;
+        if (++n == kChunk) {
+          f(n, idx, vx, vy, vz);
+          n = 0;
+        }
+      }
+    }
+  if (n > 0) f(n, idx, vx, vy, vz);
+}
+
 void Depositor::add_particles(const double* x, const double* v, Sums& s) const {
   const double c = k_.cutoff(), c2 = k_.cutoff2();
   const std::size_t G = s.G;
@@ -166,6 +198,29 @@ void Depositor::add_segment(const double* a, const double* w, const double* T, i
   const bool tiny = len < 1e-3 * cut;
   const double inv_len = tiny ? 0.0 : 1.0 / len;
   const double e[3] = {tiny ? 0 : wr[0] / len, tiny ? 0 : wr[1] / len, tiny ? 0 : wr[2] / len};
+  if (!tiny && k_.type() == KernelType::Lucy) {
+    const double ic2 = 1.0 / c2, ic3 = ic2 / cut, ic4 = ic2 * ic2, norm = k_.norm() * inv_len;
+    for (int q = 0; q < ns; ++q)
+      chunks(lo, hi, sh[q], a, [&](int n, const std::size_t* idx, const double* vx, const double* vy, const double* vz) {
+        alignas(64) double psi[kChunk];
+        // Loop invariants as locals (no loads through the closure inside the simd loop).
+        const double e0 = e[0], e1 = e[1], e2 = e[2], L = len, nm = norm, cc = cut, cc2 = c2, i2 = ic2, i3 = ic3,
+                     i4 = ic4;
+#pragma omp simd
+        for (int p = 0; p < n; ++p) {
+          const double u0 = vx[p] * e0 + vy[p] * e1 + vz[p] * e2;
+          const double vv = vx[p] * vx[p] + vy[p] * vy[p] + vz[p] * vz[p];
+          const double t2 = vv - u0 * u0 > 0.0 ? vv - u0 * u0 : 0.0;
+          psi[p] = nm * simd::lucy_interval(t2, -u0, L - u0, vv, vv - 2.0 * u0 * L + L * L, cc, cc2, i2, i3, i4);
+        }
+        for (int p = 0; p < n; ++p) {
+          if (psi[p] == 0.0) continue;
+          double* out = cs + 9 * idx[p];
+          for (int m = 0; m < 9; ++m) out[m] += psi[p] * T[m];
+        }
+      });
+    return;
+  }
   for (int q = 0; q < ns; ++q) {
     const double ax = a[0] + sh[q][0], ay = a[1] + sh[q][1], az = a[2] + sh[q][2];
     int i0, i1, j0 = 0, j1 = 0, k0, k1;
@@ -217,6 +272,32 @@ void Depositor::add_split(const double* a, const double* w, double alpha, const 
   const double len = std::sqrt(wr[0] * wr[0] + wr[1] * wr[1] + wr[2] * wr[2]);
   const double e[3] = {wr[0] / len, wr[1] / len, wr[2] / len};
   const double lm = alpha * len, inv1 = 1.0 / lm, inv2 = 1.0 / (len - lm);
+  if (k_.type() == KernelType::Lucy) {
+    const double ic2 = 1.0 / c2sq, ic3 = ic2 / cut, ic4 = ic2 * ic2, n1 = k_.norm() * inv1, n2 = k_.norm() * inv2;
+    for (int q = 0; q < ns; ++q)
+      chunks(lo, hi, sh[q], a, [&](int n, const std::size_t* idx, const double* vx, const double* vy, const double* vz) {
+        alignas(64) double p1[kChunk], p2[kChunk];
+        const double e0 = e[0], e1 = e[1], e2 = e[2], L = len, M = lm, m1 = n1, m2 = n2, cc = cut, cc2 = c2sq,
+                     i2 = ic2, i3 = ic3, i4 = ic4;
+#pragma omp simd
+        for (int p = 0; p < n; ++p) {
+          const double u0 = vx[p] * e0 + vy[p] * e1 + vz[p] * e2;
+          const double vv = vx[p] * vx[p] + vy[p] * vy[p] + vz[p] * vz[p];
+          const double t2 = vv - u0 * u0 > 0.0 ? vv - u0 * u0 : 0.0;
+          const double rm2 = vv - 2.0 * u0 * M + M * M;
+          p1[p] = m1 * simd::lucy_interval(t2, -u0, M - u0, vv, rm2, cc, cc2, i2, i3, i4);
+          p2[p] = m2 * simd::lucy_interval(t2, M - u0, L - u0, rm2, vv - 2.0 * u0 * L + L * L, cc, cc2, i2, i3, i4);
+        }
+        for (int p = 0; p < n; ++p) {
+          if (p1[p] == 0.0 && p2[p] == 0.0) continue;
+          double* o1 = cs1 + 9 * idx[p];
+          double* o2 = cs2 + 9 * idx[p];
+          for (int m = 0; m < 9; ++m) o1[m] += p1[p] * T1[m];
+          for (int m = 0; m < 9; ++m) o2[m] += p2[p] * T2[m];
+        }
+      });
+    return;
+  }
   for (int q = 0; q < ns; ++q) {
     const double ax = a[0] + sh[q][0], ay = a[1] + sh[q][1], az = a[2] + sh[q][2];
     int i0, i1, j0 = 0, j1 = 0, k0, k1;

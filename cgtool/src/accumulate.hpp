@@ -58,6 +58,10 @@ class Depositor {
   void add_split(const double* a, const double* w, double alpha, const double* T1, int c1, const double* T2, int c2,
                  Sums& s) const;
   void images(const double* lo, const double* hi, double (*shifts)[3], int& n) const;
+  // Calls f(n, idx, vx, vy, vz) for chunks of the grid points in the box [lo, hi] (shifted by
+  // `sh`), with v = g − a − sh (vy = 0 in x–z).
+  template <class F>
+  void chunks(const double* lo, const double* hi, const double* sh, const double* a, F&& f) const;
   void min_image(double* d) const;
   Grid g_;
   Kernel k_;

@@ -1,10 +1,12 @@
 // Kernels: normalisation and the closed-form line integral against high-order quadrature.
 #include "kernel.hpp"
+#include "lucy_simd.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <numbers>
+#include <random>
 #include <vector>
 
 namespace {
@@ -186,6 +188,30 @@ TEST(Kernel, SplitLineIsTheTwoPartsSeparately) {
         }
       }
     }
+}
+
+TEST(Kernel, VectorisedLucyIntervalEqualsTheScalarOne) {
+  // The branch-free form used in the contact-stress loops (lucy_simd.hpp) against
+  // Kernel::segment, on random segments and points inside, across and outside the cut-off.
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1.6, 1.6);
+  for (double c : {1.0, 0.6})
+    for (int dim : {2, 3}) {
+      Kernel k(KernelType::Lucy, c, dim);
+      const double ic2 = 1 / (c * c), ic3 = ic2 / c, ic4 = ic2 * ic2;
+      int inside = 0;
+      for (int n = 0; n < 20000; ++n) {
+        const double t2 = std::pow(std::abs(u(rng)), 2) * c * c, ua = u(rng) * c, ub = ua + std::abs(u(rng)) * c;
+        const double ref = k.segment(t2, ua, ub, t2 + ua * ua, t2 + ub * ub);
+        const double vec = k.norm() * tumbler::cg::simd::lucy_interval(t2, ua, ub, t2 + ua * ua, t2 + ub * ub, c, c * c,
+                                                                        ic2, ic3, ic4);
+        ASSERT_NEAR(vec, ref, 1e-14 * k.norm() * c) << "t2 " << t2 << " ua " << ua << " ub " << ub;
+        inside += ref != 0.0;
+      }
+      EXPECT_GT(inside, 2000);
+    }
+  for (double x : {1e-300, 1e-20, 0.3, 0.7071067811865476, 1.0, 1.4142135623730951, 1.5, 2.0, 7.3, 1e100, 1e300})
+    EXPECT_NEAR(tumbler::cg::simd::log_pos(x), std::log(x), 4e-16 * std::max(1.0, std::abs(std::log(x)))) << x;
 }
 
 TEST(Kernel, LineIntegralOfAZeroSegmentIsTheKernel) {
