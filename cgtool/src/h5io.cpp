@@ -99,7 +99,9 @@ bool Reader::exists(const std::string& object) const {
   while (pos <= object.size()) {
     std::size_t next = object.find('/', pos);
     if (next == std::string::npos) next = object.size();
-    sofar += "/" + object.substr(pos, next - pos);
+    // Appended piece by piece: a chained operator+ trips GCC 12's false -Wrestrict.
+    sofar += '/';
+    sofar.append(object, pos, next - pos);
     htri_t r = H5Lexists(f_.get(), sofar.c_str(), H5P_DEFAULT);
     if (r <= 0) {
       H5Eclear2(H5E_DEFAULT);
@@ -275,8 +277,10 @@ bool Reader::Series::chunks_readable(hsize_t first, hsize_t count) const {
   if (first + count > size()) return false;
   const std::size_t rank = dims_.size();
   SpaceH fs(H5Dget_space(d_.get()));
-  std::vector<hsize_t> offset(rank, 0), one(rank, 1);
-  SpaceH ms(H5Screate_simple(static_cast<int>(rank), one.data(), nullptr));
+  // Fixed-size arrays (rank <= 8 in this schema; GCC 12 warns falsely on small vectors here).
+  if (rank > 8) return false;
+  hsize_t offset[8] = {}, one[8] = {1, 1, 1, 1, 1, 1, 1, 1};
+  SpaceH ms(H5Screate_simple(static_cast<int>(rank), one, nullptr));
   TypeH t(H5Dget_type(d_.get()));
   std::vector<unsigned char> buf(H5Tget_size(t.get()) + 8);
   const hsize_t per = chunk0_ > 0 ? chunk0_ : size();
@@ -286,10 +290,10 @@ bool Reader::Series::chunks_readable(hsize_t first, hsize_t count) const {
     if (chunk0_ > 0) {
       offset[0] = c * per;
       hsize_t bytes = 0;
-      ok = H5Dget_chunk_storage_size(d_.get(), offset.data(), &bytes) >= 0 && bytes > 0;
+      ok = H5Dget_chunk_storage_size(d_.get(), offset, &bytes) >= 0 && bytes > 0;
     }
     offset[0] = std::max(first, c * per);
-    ok = ok && H5Sselect_hyperslab(fs.get(), H5S_SELECT_SET, offset.data(), nullptr, one.data(), nullptr) >= 0 &&
+    ok = ok && H5Sselect_hyperslab(fs.get(), H5S_SELECT_SET, offset, nullptr, one, nullptr) >= 0 &&
          H5Dread(d_.get(), t.get(), ms.get(), fs.get(), H5P_DEFAULT, buf.data()) >= 0;
     if (!ok) {
       H5Eclear2(H5E_DEFAULT);

@@ -230,7 +230,11 @@ Resolved resolve(const Options& o, const TrajectoryMeta& m, double first_time, d
   Resolved r;
   r.t_start = o.t_start.value_or(first_time);
   r.t_end = o.t_end.value_or(last_time);
-  const std::string stored = "[" + std::to_string(first_time) + ", " + std::to_string(last_time) + "]";
+  std::string stored = "[";  // appended piece by piece (GCC 12's false -Wrestrict on chained +)
+  stored += std::to_string(first_time);
+  stored += ", ";
+  stored += std::to_string(last_time);
+  stored += "]";
   if (!(r.t_end >= r.t_start))
     throw InputError("window.t_start = " + std::to_string(r.t_start) + ", window.t_end = " + std::to_string(r.t_end) +
                      ": allowed t_start <= t_end, within the stored window " + stored + " of '" + m.path + "'");
