@@ -3,6 +3,8 @@
 
 #include "h5io.hpp"
 
+#include <hdf5.h>
+
 #include <filesystem>
 
 namespace cgtest {
@@ -76,8 +78,9 @@ void write_trajectory(const std::string& path, const Scene& s, const std::vector
   }
   w.attr("/contacts", "written", std::int32_t{s.contacts_written ? 1 : 0});
   std::vector<std::int32_t> st(step.begin(), step.end());
-  w.write("/contacts/step", st.data(), {F});
-  w.write("/contacts/time", time.data(), {F});
+  const std::size_t Fc = F - static_cast<std::size_t>(s.short_contact_time);
+  w.write("/contacts/step", st.data(), {Fc});
+  w.write("/contacts/time", time.data(), {Fc});
   std::vector<std::int32_t> off32;  // i32 in the file; the reader converts to i64
   for (auto o : offset) off32.push_back(static_cast<std::int32_t>(o));
   w.write("/contacts/offset", off32.data(), {F + 1});
@@ -89,6 +92,25 @@ void write_trajectory(const std::string& path, const Scene& s, const std::vector
   for (int a = 0; a < 3; ++a) boundary.push_back(s.periodic[a] ? "periodic" : "none");
   w.attr("/particles/bulk/box", "boundary", boundary);
   w.close();
+  if (s.unindexed_last_frame) {
+    // Replace the positions by a dataset chunked one frame per chunk whose last chunk was never
+    // written: its extent counts the frame, a read would give zeros, no chunk is indexed.
+    hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    H5Ldelete(f, "/particles/bulk/position/value", H5P_DEFAULT);
+    hsize_t dims[3] = {F, nb, 3}, chunk[3] = {1, nb, 3};
+    hid_t space = H5Screate_simple(3, dims, nullptr), dcpl = H5Pcreate(H5P_DATASET_CREATE);
+    H5Pset_chunk(dcpl, 3, chunk);
+    hid_t d = H5Dcreate2(f, "/particles/bulk/position/value", H5T_IEEE_F64LE, space, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    hsize_t start[3] = {0, 0, 0}, count[3] = {F - 1, nb, 3};
+    H5Sselect_hyperslab(space, H5S_SELECT_SET, start, nullptr, count, nullptr);
+    hid_t mem = H5Screate_simple(3, count, nullptr);
+    H5Dwrite(d, H5T_NATIVE_DOUBLE, mem, space, H5P_DEFAULT, xs.data());
+    H5Sclose(mem);
+    H5Dclose(d);
+    H5Pclose(dcpl);
+    H5Sclose(space);
+    H5Fclose(f);
+  }
 }
 
 std::string temp_dir(const std::string& name) {

@@ -37,6 +37,9 @@ struct Scene {
   std::string kind = "box";
   std::array<int, 2> version{1, 0};
   bool contacts_written = true;
+  // Killed-writer cases (docs/trajectory-format.md "Complete frames"):
+  int short_contact_time = 0;        // /contacts/step and /time this many entries short (rule 1)
+  bool unindexed_last_frame = false;  // positions chunked per frame, the last chunk never written (rule 2)
 };
 
 void write_trajectory(const std::string& path, const Scene& s, const std::vector<Frame>& frames);

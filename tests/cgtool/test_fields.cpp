@@ -318,4 +318,21 @@ TEST(Fields, CentralContactsGiveASymmetricContactStress) {
   EXPECT_GT(mx, 0.01);
 }
 
+TEST(Fields, OnlyCompleteFramesAreRead) {
+  // Rule 1: a per-frame dataset one entry short limits the frames; rule 2: a last frame whose
+  // chunk is not indexed (it would read as zeros) is not counted. docs/trajectory-format.md.
+  for (int rule : {1, 2}) {
+    const std::string dir = cgtest::temp_dir("complete" + std::to_string(rule));
+    Cloud c = cloud(5, false);
+    if (rule == 1) c.scene.short_contact_time = 1;
+    if (rule == 2) c.scene.unindexed_last_frame = true;
+    cgtest::write_trajectory(dir + "/t.h5", c.scene, c.frames);
+    Options o = small_grid();
+    o.fields = {"density"};
+    RunResult r = coarse_grain(dir + "/t.h5", o, 1, false);
+    EXPECT_EQ(r.frames, 4) << "rule " << rule;
+    EXPECT_NEAR(r.total.t_last, c.frames[3].time, 1e-15) << "rule " << rule;
+  }
+}
+
 }  // namespace
