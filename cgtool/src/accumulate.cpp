@@ -46,6 +46,16 @@ void Sums::add(const Sums& o) {
   frames += o.frames;
 }
 
+void Sums::add_density_momentum(const Sums& o) {
+  for (std::size_t k = 0; k < rho.size(); ++k) rho[k] += o.rho[k];
+  for (std::size_t k = 0; k < mom.size() && k < o.mom.size(); ++k) mom[k] += o.mom[k];
+  if (o.frames > 0) {
+    t_first = frames > 0 ? std::min(t_first, o.t_first) : o.t_first;
+    t_last = frames > 0 ? std::max(t_last, o.t_last) : o.t_last;
+  }
+  frames += o.frames;
+}
+
 Depositor::Depositor(const Grid& grid, const Kernel& kernel, const TrajectoryMeta& meta,
                      std::vector<int> constituent_of_species)
     : g_(grid), k_(kernel), m_(meta) {

@@ -38,6 +38,8 @@ struct Sums {
   void allocate(int n_constituents, std::size_t points, bool m, bool k, bool c);
   void zero();
   void add(const Sums& o);  // also merges frames and time range
+  // Adds only o's density and momentum (this one carries only those), frames and time range.
+  void add_density_momentum(const Sums& o);
 };
 
 class Depositor {

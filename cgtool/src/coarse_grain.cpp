@@ -82,124 +82,118 @@ void progress_line(std::int64_t done, std::int64_t total, double elapsed, bool f
   std::fflush(stderr);
 }
 
-}  // namespace
 
-RunResult coarse_grain(const std::string& input, const Options& o, int threads, bool progress, std::int64_t cycle_to) {
-  const auto t_run = Clock::now();
-  RunResult r;
-  r.input = input;
-  r.options = o;
-  r.threads = std::max(1, threads);
+// The frames to process: [f0, f1) of the window, every stride-th (nw of them), n in all (n > nw
+// when the benchmark cycles), their time blocks and half rotations.
+struct Plan {
+  std::int64_t f0 = 0, stride = 1, nw = 0, n = 0;
+  int blocks = 0, n_halves = 1;
+  bool rotating = false;
+  double t_a = 0, window_span = 0, half_T = 0, eps = 0;
 
-  // Open and check.
-  auto t0 = Clock::now();
-  TrajectoryReader reader(input);
-  const TrajectoryMeta& m = reader.meta();
-  std::vector<int> con_of_species;
-  r.constituents = constituents_of(m, con_of_species);
-  r.gravity = m.gravity;
-  Options opt = o;
-  opt.fields = requested_fields(o, m, r.notes);
-  r.needs = resolve_fields(opt.fields);
-  if (r.needs.contact && !m.contacts_written)
-    throw InputError("contact stress needs contacts, but '" + m.path + "' has /contacts@written = 0");
-  r.resolved = resolve(opt, m, reader.frame_time(0), reader.frame_time(m.frames - 1));
-  r.options = opt;
-  r.options_toml = options_toml(opt, r.resolved);
-  const Resolved& rs = r.resolved;
-  r.grid = Grid::make(rs.nx, rs.ny, rs.nz, rs.x_min, rs.x_max, rs.y_min, rs.y_max, rs.z_min, rs.z_max, opt.xyz);
-
-  // Plan the frames: [f0, f1) in the window, every stride-th.
-  const double eps = 1e-9 * std::max({1.0, std::abs(rs.t_start), std::abs(rs.t_end)});
-  const std::int64_t f0 = reader.first_frame_at_or_after(rs.t_start - eps);
-  const std::int64_t f1 = reader.first_frame_at_or_after(rs.t_end + eps);
-  const std::int64_t stride = opt.stride;
-  const std::int64_t nw = f1 > f0 ? (f1 - f0 + stride - 1) / stride : 0;  // frames in the window
-  const std::int64_t n = std::max(nw, cycle_to);                           // frames processed
-  if (nw == 0)
-    throw InputError("window [" + std::to_string(rs.t_start) + ", " + std::to_string(rs.t_end) + "] holds no frame of '" +
-                     m.path + "'");
-  if (opt.blocks > n)
-    throw InputError("blocks = " + std::to_string(opt.blocks) + ": allowed 0 .. " + std::to_string(n) +
-                     " (the number of frames in the window)");
-  const double t_a = reader.frame_time(f0), t_b = reader.frame_time(f0 + (nw - 1) * stride);
-  const bool rotating = std::abs(m.wall_omega) > 0;
-  const double half_T = rotating ? std::numbers::pi / std::abs(m.wall_omega) : 0.0;
-  const double window_span = (t_b - t_a) + stride * m.output_interval;
-  const double span = window_span * static_cast<double>(n) / static_cast<double>(nw);
-  const int n_halves = rotating ? std::max(1, static_cast<int>(std::floor(span / half_T + 1e-3))) : 1;
-  auto half_of = [&](double t) {
+  int block_of(std::int64_t q) const { return blocks > 0 ? static_cast<int>(q * blocks / n) : 0; }
+  int half_of(double t) const {
     if (!rotating) return 0;
     return std::min(n_halves - 1, static_cast<int>(std::floor((t - t_a + eps) / half_T)));
-  };
-  auto block_of = [&](std::int64_t q) { return opt.blocks > 0 ? static_cast<int>(q * opt.blocks / n) : 0; };
-  r.stage_seconds["open"] = since(t0);
-
-  // Stream.
-  Kernel kernel(opt.kernel, opt.width, opt.xyz ? 3 : 2);
-  Depositor dep(r.grid, kernel, m, con_of_species);
-  const int nc = static_cast<int>(r.constituents.names.size());
-  const std::size_t G = r.grid.size();
-  const bool mom = r.needs.momentum, kin = r.needs.kinetic, con = r.needs.contact;
-  const std::size_t per_set = G * nc * (1 + (mom || kin ? 3 : 0) + (kin ? 6 : 0) + (con ? 9 : 0));
-  const int nthreads = per_set * r.threads <= kMaxPrivateDoubles ? r.threads : 1;
-  std::vector<Sums> priv(nthreads);
-  for (auto& s : priv) s.allocate(nc, G, mom, kin, con);
-  std::vector<Segment> segments;
-  double t_read = 0, t_wait = 0, t_part = 0, t_cont = 0, t_reduce = 0;
-  auto last_progress = Clock::now();
-  const auto t_stream = Clock::now();
-  // Batches: consecutive selected frames of one time block and one cycle through the window.
-  auto batch_size = [&](std::int64_t q) {
+  }
+  // Frames of the batch starting at q: one time block, one cycle through the window.
+  std::int64_t batch_size(std::int64_t q) const {
     const int b = block_of(q);
     std::int64_t count = std::min({kBatch, n - q, nw - q % nw});
     while (count > 1 && block_of(q + count - 1) != b) --count;
     return count;
-  };
-  // Reading runs one batch ahead of the coarse graining, on its own thread.
+  }
+};
+
+Plan plan_frames(const TrajectoryReader& reader, const Resolved& rs, const Options& opt, std::int64_t cycle_to) {
+  const TrajectoryMeta& m = reader.meta();
+  Plan p;
+  p.eps = 1e-9 * std::max({1.0, std::abs(rs.t_start), std::abs(rs.t_end)});
+  p.f0 = reader.first_frame_at_or_after(rs.t_start - p.eps);
+  const std::int64_t f1 = reader.first_frame_at_or_after(rs.t_end + p.eps);
+  p.stride = opt.stride;
+  p.nw = f1 > p.f0 ? (f1 - p.f0 + p.stride - 1) / p.stride : 0;
+  p.n = std::max(p.nw, cycle_to);
+  if (p.nw == 0)
+    throw InputError("window [" + std::to_string(rs.t_start) + ", " + std::to_string(rs.t_end) + "] holds no frame of '" +
+                     m.path + "'");
+  if (opt.blocks > p.n)
+    throw InputError("blocks = " + std::to_string(opt.blocks) + ": allowed 0 .. " + std::to_string(p.n) +
+                     " (the number of frames in the window)");
+  p.blocks = opt.blocks;
+  p.t_a = reader.frame_time(p.f0);
+  const double t_b = reader.frame_time(p.f0 + (p.nw - 1) * p.stride);
+  p.rotating = std::abs(m.wall_omega) > 0;
+  p.half_T = p.rotating ? std::numbers::pi / std::abs(m.wall_omega) : 0.0;
+  p.window_span = (t_b - p.t_a) + static_cast<double>(p.stride) * m.output_interval;
+  const double span = p.window_span * static_cast<double>(p.n) / static_cast<double>(p.nw);
+  // A last partial half rotation counts if at least 99.9 % complete.
+  p.n_halves = p.rotating ? std::max(1, static_cast<int>(std::floor(span / p.half_T + 1e-3))) : 1;
+  return p;
+}
+
+// Which sums every time segment carries.
+struct SumsShape {
+  int nc = 0;
+  std::size_t G = 0;
+  bool mom = false, kin = false, con = false;
+  void allocate(Sums& s) const { s.allocate(nc, G, mom, kin, con); }
+};
+
+// Stream the planned frames: reading runs one batch ahead on its own thread; the frames of a
+// batch are coarse-grained in parallel into thread-private sums (static schedule:
+// deterministic for a thread count), which are added to the batch's (block, half) segment.
+std::vector<Segment> stream_frames(const TrajectoryReader& reader, const Plan& plan, const Depositor& dep,
+                                   const SumsShape& shape, int threads, bool progress,
+                                   std::map<std::string, double>& stages) {
+  const TrajectoryMeta& m = reader.meta();
+  const std::size_t per_set = shape.G * shape.nc * (1 + (shape.mom ? 3 : 0) + (shape.kin ? 6 : 0) + (shape.con ? 9 : 0));
+  const int nthreads = per_set * threads <= kMaxPrivateDoubles ? threads : 1;
+  std::vector<Sums> priv(nthreads);
+  for (auto& s : priv) shape.allocate(s);
+  std::vector<Segment> segments;
+  double t_read = 0, t_wait = 0, t_part = 0, t_cont = 0, t_reduce = 0;
+  auto last_progress = Clock::now();
+  const auto t_stream = Clock::now();
   auto read_batch = [&](std::int64_t q, FrameBatch* out) {
-    h5io::silence_errors();
+    h5io::silence_errors();  // per thread
     const auto ta = Clock::now();
-    reader.read(f0 + (q % nw) * stride, batch_size(q), stride, con, *out);
-    for (double& t : out->time) t += static_cast<double>(q / nw) * window_span;
+    reader.read(plan.f0 + (q % plan.nw) * plan.stride, plan.batch_size(q), plan.stride, shape.con, *out);
+    for (double& t : out->time) t += static_cast<double>(q / plan.nw) * plan.window_span;
     return since(ta);
   };
   FrameBatch buf[2];
   int cur = 0;
   t_read += read_batch(0, &buf[0]);
-  std::int64_t q = 0;
-  while (q < n) {
+  const std::size_t nb = static_cast<std::size_t>(m.n_bulk);
+  for (std::int64_t q = 0; q < plan.n;) {
     const std::int64_t count = buf[cur].count, q_next = q + count;
     std::future<double> ahead;
-    if (q_next < n) ahead = std::async(std::launch::async, read_batch, q_next, &buf[1 - cur]);
+    if (q_next < plan.n) ahead = std::async(std::launch::async, read_batch, q_next, &buf[1 - cur]);
     const FrameBatch& batch = buf[cur];
-    const int b = block_of(q);
-    // Sub-batches of one half rotation, each into its (block, half) segment.
-    for (std::int64_t s0 = 0; s0 < count;) {
-      const int h = half_of(batch.time[s0]);
+    const int b = plan.block_of(q);
+    for (std::int64_t s0 = 0; s0 < count;) {  // sub-batches of one half rotation
+      const int h = plan.half_of(batch.time[s0]);
       std::int64_t s1 = s0 + 1;
-      while (s1 < count && half_of(batch.time[s1]) == h) ++s1;
+      while (s1 < count && plan.half_of(batch.time[s1]) == h) ++s1;
       if (segments.empty() || segments.back().block != b || segments.back().half != h) {
         segments.push_back(Segment{b, h, {}});
-        segments.back().sums.allocate(nc, G, mom, kin, con);
+        shape.allocate(segments.back().sums);
       }
-      Sums& seg = segments.back().sums;
-      // Frames in parallel into private sums (static schedule: deterministic for a thread count).
       const int nt = static_cast<int>(std::min<std::int64_t>(nthreads, s1 - s0));
       for (int t = 0; t < nt; ++t) priv[t].zero();
       double part = 0, cont = 0;
 #pragma omp parallel for num_threads(nt) schedule(static) reduction(+ : part, cont) if (nt > 1)
       for (std::int64_t k = s0; k < s1; ++k) {
         Sums& sm = priv[omp_get_thread_num()];
-        const std::size_t nb = static_cast<std::size_t>(m.n_bulk);
+        const double* x = batch.position.data() + 3 * nb * k;
         const auto ta = Clock::now();
-        dep.add_particles(batch.position.data() + 3 * nb * k, batch.velocity.data() + 3 * nb * k, sm);
+        dep.add_particles(x, batch.velocity.data() + 3 * nb * k, sm);
         const auto tb = Clock::now();
-        if (con)
-          dep.add_contacts(batch.position.data() + 3 * nb * k, batch.ci.data() + batch.row0[k],
-                           batch.cj.data() + batch.row0[k], batch.point.data() + 3 * batch.row0[k],
-                           batch.force.data() + 3 * batch.row0[k],
-                           static_cast<std::size_t>(batch.row0[k + 1] - batch.row0[k]), sm);
+        const std::int64_t r0 = batch.row0[k];
+        if (shape.con)
+          dep.add_contacts(x, batch.ci.data() + r0, batch.cj.data() + r0, batch.point.data() + 3 * r0,
+                           batch.force.data() + 3 * r0, static_cast<std::size_t>(batch.row0[k + 1] - r0), sm);
         part += std::chrono::duration<double>(tb - ta).count();
         cont += since(tb);
         const double t = batch.time[k];
@@ -209,92 +203,118 @@ RunResult coarse_grain(const std::string& input, const Options& o, int threads, 
       }
       t_part += part;
       t_cont += cont;
-      t0 = Clock::now();
-      for (int t = 0; t < nt; ++t) seg.add(priv[t]);
-      t_reduce += since(t0);
+      const auto tr = Clock::now();
+      for (int t = 0; t < nt; ++t) segments.back().sums.add(priv[t]);
+      t_reduce += since(tr);
       s0 = s1;
     }
     q = q_next;
     if (ahead.valid()) {
-      t0 = Clock::now();
+      const auto tw = Clock::now();
       t_read += ahead.get();
-      t_wait += since(t0);
+      t_wait += since(tw);
       cur = 1 - cur;
     }
     if (progress && since(last_progress) > 2.0) {
-      progress_line(q, n, since(t_stream), false);
+      progress_line(q, plan.n, since(t_stream), false);
       last_progress = Clock::now();
     }
   }
-  if (progress) progress_line(n, n, since(t_stream), true);
-  r.frames = n;
-  r.window_frames = nw;
-  r.stage_seconds["read"] = t_read;
-  r.stage_seconds["read_wait"] = t_wait;
-  r.stage_seconds["particles"] = t_part;
-  r.stage_seconds["contacts"] = t_cont;
-  r.stage_seconds["reduce"] = t_reduce;
-  r.stage_seconds["stream"] = since(t_stream);
+  if (progress) progress_line(plan.n, plan.n, since(t_stream), true);
+  stages["read"] = t_read;
+  stages["read_wait"] = t_wait;
+  stages["particles"] = t_part;
+  stages["contacts"] = t_cont;
+  stages["reduce"] = t_reduce;
+  stages["stream"] = since(t_stream);
+  return segments;
+}
 
-  // Sum the segments: the whole window, the blocks, the half rotations.
+// S for each half rotation from its summed density and momentum.
+void segregation_per_half(const std::vector<Sums>& halves, bool rotating, RunResult& r) {
+  const int nc = static_cast<int>(r.constituents.names.size());
+  const std::size_t G = r.grid.size();
+  int ref = 0;
+  for (int c = 0; c < nc; ++c)
+    if (r.constituents.names[c] == "spheres") ref = c;
+  std::vector<double> Ss;
+  for (const Sums& hs : halves) {
+    if (hs.frames == 0) continue;
+    std::vector<std::vector<double>> rho(nc, std::vector<double>(G));
+    std::vector<double> u(3 * G, std::numeric_limits<double>::quiet_NaN());
+    for (int c = 0; c < nc; ++c)
+      for (std::size_t k = 0; k < G; ++k) rho[c][k] = hs.rho[c * G + k];
+    for (std::size_t k = 0; k < G; ++k) {
+      double rb = 0, p[3] = {0, 0, 0};
+      for (int c = 0; c < nc; ++c) {
+        rb += hs.rho[c * G + k];
+        for (int a = 0; a < 3; ++a) p[a] += hs.mom[3 * (c * G + k) + a];
+      }
+      if (rb > 0)
+        for (int a = 0; a < 3; ++a) u[3 * k + a] = p[a] / rb;
+    }
+    const SegregationResult sr = segregation_index(r.grid, rho, u, ref, rotating);
+    r.halves.push_back(HalfRotation{hs.t_first, hs.t_last, hs.frames, sr.S, sr.M});
+    Ss.push_back(sr.S);
+  }
+  mean_sem(Ss, r.S_mean, r.S_sem);
+}
+
+}  // namespace
+
+RunResult coarse_grain(const std::string& input, const Options& o, int threads, bool progress, std::int64_t cycle_to) {
+  const auto t_run = Clock::now();
+  RunResult r;
+  r.input = input;
+  r.threads = std::max(1, threads);
+
+  // Open and check the trajectory, resolve the options against it.
+  auto t0 = Clock::now();
+  TrajectoryReader reader(input);
+  const TrajectoryMeta& m = reader.meta();
+  std::vector<int> con_of_species;
+  r.constituents = constituents_of(m, con_of_species);
+  r.gravity = m.gravity;
+  r.options = o;
+  r.options.fields = requested_fields(o, m, r.notes);
+  r.needs = resolve_fields(r.options.fields);
+  if (r.needs.contact && !m.contacts_written)
+    throw InputError("contact stress needs contacts, but '" + m.path + "' has /contacts@written = 0");
+  r.resolved = resolve(r.options, m, reader.frame_time(0), reader.frame_time(m.frames - 1));
+  r.options_toml = options_toml(r.options, r.resolved);
+  const Resolved& rs = r.resolved;
+  r.grid = Grid::make(rs.nx, rs.ny, rs.nz, rs.x_min, rs.x_max, rs.y_min, rs.y_max, rs.z_min, rs.z_max, r.options.xyz);
+  const Plan plan = plan_frames(reader, rs, r.options, cycle_to);
+  r.stage_seconds["open"] = since(t0);
+
+  // Stream the frames into time segments.
+  const Kernel kernel(r.options.kernel, r.options.width, r.options.xyz ? 3 : 2);
+  const Depositor dep(r.grid, kernel, m, con_of_species);
+  const SumsShape shape{static_cast<int>(r.constituents.names.size()), r.grid.size(), r.needs.momentum,
+                        r.needs.kinetic, r.needs.contact};
+  std::vector<Segment> segments = stream_frames(reader, plan, dep, shape, r.threads, progress, r.stage_seconds);
+  r.frames = plan.n;
+  r.window_frames = plan.nw;
+
+  // Sum the segments into the whole window, the blocks and the half rotations; derive.
   t0 = Clock::now();
   Sums total;
-  total.allocate(nc, G, mom, kin, con);
-  std::vector<Sums> blocks(opt.blocks), halves(n_halves);
-  for (auto& s : blocks) s.allocate(nc, G, mom, kin, con);
+  shape.allocate(total);
+  std::vector<Sums> blocks(plan.blocks), halves(plan.n_halves);
+  for (auto& s : blocks) shape.allocate(s);
   const bool want_S = r.needs.fields.count("segregation") > 0;
   for (auto& s : halves)
-    if (want_S) s.allocate(nc, G, true, false, false);
+    if (want_S) s.allocate(shape.nc, shape.G, true, false, false);
   for (const Segment& s : segments) {
     total.add(s.sums);
-    if (opt.blocks > 0) blocks[s.block].add(s.sums);
-    if (want_S) {
-      Sums& hs = halves[s.half];
-      for (std::size_t k = 0; k < hs.rho.size(); ++k) hs.rho[k] += s.sums.rho[k];
-      for (std::size_t k = 0; k < hs.mom.size(); ++k) hs.mom[k] += s.sums.mom[k];
-      hs.t_first = hs.frames > 0 ? std::min(hs.t_first, s.sums.t_first) : s.sums.t_first;
-      hs.t_last = hs.frames > 0 ? std::max(hs.t_last, s.sums.t_last) : s.sums.t_last;
-      hs.frames += s.sums.frames;
-    }
+    if (plan.blocks > 0) blocks[s.block].add(s.sums);
+    if (want_S) halves[s.half].add_density_momentum(s.sums);
   }
   segments.clear();
   r.total = derive(total, r.grid, r.constituents, m.gravity, r.needs);
   for (const Sums& s : blocks) r.blocks.push_back(derive(s, r.grid, r.constituents, m.gravity, r.needs));
+  if (want_S) segregation_per_half(halves, plan.rotating, r);
   r.stage_seconds["derive"] = since(t0);
-
-  // Segregation index per half rotation.
-  if (want_S) {
-    int ref = 0;
-    for (int c = 0; c < nc; ++c)
-      if (r.constituents.names[c] == "spheres") ref = c;
-    std::vector<double> Ss;
-    for (const Sums& hs : halves) {
-      HalfRotation hr;
-      hr.t_start = hs.t_first;
-      hr.t_end = hs.t_last;
-      hr.frames = hs.frames;
-      if (hs.frames == 0) continue;
-      std::vector<std::vector<double>> rho(nc, std::vector<double>(G));
-      std::vector<double> u(3 * G, std::numeric_limits<double>::quiet_NaN());
-      for (int c = 0; c < nc; ++c)
-        for (std::size_t k = 0; k < G; ++k) rho[c][k] = hs.rho[c * G + k];
-      for (std::size_t k = 0; k < G; ++k) {
-        double rb = 0, p[3] = {0, 0, 0};
-        for (int c = 0; c < nc; ++c) {
-          rb += hs.rho[c * G + k];
-          for (int a = 0; a < 3; ++a) p[a] += hs.mom[3 * (c * G + k) + a];
-        }
-        if (rb > 0)
-          for (int a = 0; a < 3; ++a) u[3 * k + a] = p[a] / rb;
-      }
-      SegregationResult sr = segregation_index(r.grid, rho, u, ref, rotating);
-      hr.S = sr.S;
-      hr.M = sr.M;
-      Ss.push_back(sr.S);
-      r.halves.push_back(hr);
-    }
-    mean_sem(Ss, r.S_mean, r.S_sem);
-  }
   r.seconds = since(t_run);
   return r;
 }
