@@ -69,136 +69,163 @@ std::vector<double> gradient(const Grid& g, const std::vector<double>& f, int ax
   return out;
 }
 
+namespace {
+
+// Time averages per group (constituents 0..nc-1, bulk nc = their sum).
+struct Averages {
+  int nc = 0;
+  std::size_t G = 0;
+  std::vector<std::vector<double>> rho, mom, vv, cs;  // [nc+1][G × 1, 3, 6, 9]
+  std::vector<double> u, n;                           // barycentric velocity and n, [G × 3]
+};
+
+Averages time_averages(const Sums& s) {
+  Averages A;
+  A.nc = s.nc;
+  A.G = s.G;
+  const int nc = s.nc;
+  const std::size_t G = s.G;
+  const double inv = s.frames > 0 ? 1.0 / static_cast<double>(s.frames) : 0.0;
+  A.rho.assign(nc + 1, std::vector<double>(G, 0.0));
+  A.mom.assign(nc + 1, std::vector<double>(s.momentum ? 3 * G : 0, 0.0));
+  A.vv.assign(nc + 1, std::vector<double>(s.kinetic ? 6 * G : 0, 0.0));
+  A.cs.assign(nc + 1, std::vector<double>(s.contact ? 9 * G : 0, 0.0));
+  auto average = [&](const std::vector<double>& src, int width, std::vector<std::vector<double>>& dst) {
+    for (int q = 0; q < nc; ++q)
+      for (std::size_t k = 0; k < dst[q].size(); ++k) {
+        dst[q][k] = src[width * q * G + k] * inv;
+        dst[nc][k] += dst[q][k];
+      }
+  };
+  average(s.rho, 1, A.rho);
+  average(s.mom, 3, A.mom);
+  average(s.vv, 6, A.vv);
+  average(s.cs, 9, A.cs);
+  // u = Σ p^ν / ρ;  n = ŷ × u / |ŷ × u| = (u_z, 0, −u_x)/sqrt(u_x² + u_z²).
+  A.u.assign(3 * G, kNaN);
+  A.n.assign(3 * G, kNaN);
+  if (!s.momentum) return A;
+  for (std::size_t k = 0; k < G; ++k) {
+    if (!(A.rho[nc][k] > 0)) continue;
+    for (int a = 0; a < 3; ++a) A.u[3 * k + a] = A.mom[nc][3 * k + a] / A.rho[nc][k];
+    const double ux = A.u[3 * k], uz = A.u[3 * k + 2], h = std::hypot(ux, uz);
+    if (h > 0 && std::isfinite(h)) {
+      A.n[3 * k] = uz / h;
+      A.n[3 * k + 1] = 0.0;
+      A.n[3 * k + 2] = -ux / h;
+    }
+  }
+  return A;
+}
+
+// σ^{k,ν} = <Σ m v v ψ> − u ⊗ p^ν − p^ν ⊗ u + ρ^ν u ⊗ u (u: barycentric, time-averaged); 0 where ρ = 0.
+std::vector<double> kinetic_stress(const Averages& A, int q) {
+  static constexpr int sym[9] = {0, 1, 2, 1, 3, 4, 2, 4, 5};
+  std::vector<double> T(9 * A.G, 0.0);
+  const auto &u = A.u, &p = A.mom[q], &vv = A.vv[q];
+  for (std::size_t k = 0; k < A.G; ++k) {
+    if (!(A.rho[A.nc][k] > 0)) continue;
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b)
+        T[9 * k + 3 * a + b] = vv[6 * k + sym[3 * a + b]] - u[3 * k + a] * p[3 * k + b] - p[3 * k + a] * u[3 * k + b] +
+                               A.rho[q][k] * u[3 * k + a] * u[3 * k + b];
+  }
+  return T;
+}
+
+// The per-group fields: density, fractions, momentum, velocity, stresses and their n-n parts.
+void group_fields(const Averages& A, int q, const Constituents& c, const Needs& needs,
+                  std::map<std::string, std::vector<double>>& F, std::vector<double>& snk, std::vector<double>& snc) {
+  const std::size_t G = A.G;
+  const int nc = A.nc;
+  const auto has = [&](const char* f) { return needs.fields.count(f) > 0; };
+  const std::vector<double>& rb = A.rho[nc];
+  if (has("density")) F["density"] = A.rho[q];
+  if (has("volume_fraction")) {
+    std::vector<double> phi(G, kNaN);
+    for (std::size_t k = 0; k < G; ++k) phi[k] = q == nc ? (rb[k] > 0 ? 1.0 : kNaN) : ratio(A.rho[q][k], rb[k]);
+    F["volume_fraction"] = phi;
+  }
+  if (has("solid_fraction")) {
+    std::vector<double> sf(G, 0.0);
+    for (int p = 0; p < nc; ++p)
+      if (p == q || q == nc)
+        for (std::size_t k = 0; k < G; ++k) sf[k] += A.rho[p][k] / c.material_density[p];
+    F["solid_fraction"] = sf;
+  }
+  if (has("momentum")) F["momentum"] = A.mom[q];
+  if (has("velocity")) {
+    std::vector<double> uq(3 * G, kNaN);
+    for (std::size_t k = 0; k < G; ++k)
+      if (A.rho[q][k] > 0)
+        for (int a = 0; a < 3; ++a) uq[3 * k + a] = A.mom[q][3 * k + a] / A.rho[q][k];
+    F["velocity"] = uq;
+  }
+  std::vector<double> sk;
+  if (needs.kinetic) {
+    sk = kinetic_stress(A, q);
+    if (has("kinetic_stress")) F["kinetic_stress"] = sk;
+  }
+  if (needs.contact && has("contact_stress")) F["contact_stress"] = A.cs[q];
+  snk.assign(G, kNaN);
+  snc.assign(G, kNaN);
+  for (std::size_t k = 0; k < G; ++k) {
+    if (!std::isfinite(A.n[3 * k])) continue;
+    if (needs.kinetic) snk[k] = nn(&A.n[3 * k], &sk[9 * k]);
+    if (needs.contact) snc[k] = nn(&A.n[3 * k], &A.cs[q][9 * k]);
+  }
+}
+
+}  // namespace
+
 Fields derive(const Sums& s, const Grid& g, const Constituents& c, const Vec3& gravity, const Needs& needs) {
   Fields out;
-  const std::size_t G = s.G;
-  const int nc = s.nc;
   out.groups = c.names;
   out.groups.push_back("bulk");
   out.frames = s.frames;
   out.t_first = s.t_first;
   out.t_last = s.t_last;
-  const double inv = s.frames > 0 ? 1.0 / static_cast<double>(s.frames) : 0.0;
   const auto has = [&](const char* f) { return needs.fields.count(f) > 0; };
+  const Averages A = time_averages(s);
+  const int nc = A.nc;
+  const std::size_t G = A.G;
+  std::vector<std::vector<double>> snk(nc + 1), snc(nc + 1);
+  for (int q = 0; q <= nc; ++q) group_fields(A, q, c, needs, out.data[out.groups[q]], snk[q], snc[q]);
+
+  // Bulk: n, σ_n, g_n = g·n, ∇_n σ_n^k = n·∇(σ_n^k), the flowing layer.
   auto& bulk = out.data["bulk"];
-
-  // Time averages: densities, momenta, kinetic sums and contact stresses; bulk = Σ constituents.
-  std::vector<std::vector<double>> rho(nc + 1, std::vector<double>(G, 0.0)), mom(nc + 1), vv(nc + 1), cs(nc + 1);
-  for (int q = 0; q <= nc; ++q) {
-    if (s.momentum) mom[q].assign(3 * G, 0.0);
-    if (s.kinetic) vv[q].assign(6 * G, 0.0);
-    if (s.contact) cs[q].assign(9 * G, 0.0);
-  }
-  for (int q = 0; q < nc; ++q) {
-    for (std::size_t k = 0; k < G; ++k) rho[q][k] = s.rho[q * G + k] * inv;
-    for (std::size_t k = 0; k < 3 * G && s.momentum; ++k) mom[q][k] = s.mom[3 * q * G + k] * inv;
-    for (std::size_t k = 0; k < 6 * G && s.kinetic; ++k) vv[q][k] = s.vv[6 * q * G + k] * inv;
-    for (std::size_t k = 0; k < 9 * G && s.contact; ++k) cs[q][k] = s.cs[9 * q * G + k] * inv;
-    for (std::size_t k = 0; k < G; ++k) rho[nc][k] += rho[q][k];
-    for (std::size_t k = 0; k < mom[q].size(); ++k) mom[nc][k] += mom[q][k];
-    for (std::size_t k = 0; k < vv[q].size(); ++k) vv[nc][k] += vv[q][k];
-    for (std::size_t k = 0; k < cs[q].size(); ++k) cs[nc][k] += cs[q][k];
-  }
-  auto group = [&](int q) -> std::map<std::string, std::vector<double>>& { return out.data[out.groups[q]]; };
-  const std::vector<double>& rb = rho[nc];
-
-  // Barycentric velocity u = Σ p^ν / ρ.
-  std::vector<double> u(3 * G, kNaN);
-  if (s.momentum)
-    for (std::size_t k = 0; k < G; ++k)
-      if (rb[k] > 0)
-        for (int a = 0; a < 3; ++a) u[3 * k + a] = mom[nc][3 * k + a] / rb[k];
-  // n = ŷ × u / |ŷ × u| = (u_z, 0, −u_x)/sqrt(u_x² + u_z²).
-  std::vector<double> n(3 * G, kNaN);
-  for (std::size_t k = 0; k < G && s.momentum; ++k) {
-    const double ux = u[3 * k], uz = u[3 * k + 2], h = std::hypot(ux, uz);
-    if (h > 0 && std::isfinite(h)) {
-      n[3 * k] = uz / h;
-      n[3 * k + 1] = 0.0;
-      n[3 * k + 2] = -ux / h;
-    }
-  }
-  // Per group: the fields asked for.
-  std::vector<std::vector<double>> sk(nc + 1), sc(nc + 1), snk(nc + 1, std::vector<double>(G, kNaN)),
-      snc(nc + 1, std::vector<double>(G, kNaN));
-  for (int q = 0; q <= nc; ++q) {
-    auto& F = group(q);
-    if (has("density")) F["density"] = rho[q];
-    if (has("volume_fraction")) {
-      std::vector<double> phi(G, kNaN);
-      for (std::size_t k = 0; k < G; ++k) phi[k] = q == nc ? (rb[k] > 0 ? 1.0 : kNaN) : ratio(rho[q][k], rb[k]);
-      F["volume_fraction"] = phi;
-    }
-    if (has("solid_fraction")) {
-      std::vector<double> sf(G, 0.0);
-      for (int p = 0; p < nc; ++p)
-        if (p == q || q == nc)
-          for (std::size_t k = 0; k < G; ++k) sf[k] += rho[p][k] / c.material_density[p];
-      F["solid_fraction"] = sf;
-    }
-    if (has("momentum")) F["momentum"] = mom[q];
-    if (has("velocity")) {
-      std::vector<double> uq(3 * G, kNaN);
-      for (std::size_t k = 0; k < G; ++k)
-        if (rho[q][k] > 0)
-          for (int a = 0; a < 3; ++a) uq[3 * k + a] = mom[q][3 * k + a] / rho[q][k];
-      F["velocity"] = uq;
-    }
-    if (s.kinetic) {
-      // σ^{k,ν} = <Σ m v v ψ> − u ⊗ p^ν − p^ν ⊗ u + ρ^ν u ⊗ u (u: barycentric, time-averaged).
-      std::vector<double> T(9 * G, 0.0);
-      static constexpr int sym[9] = {0, 1, 2, 1, 3, 4, 2, 4, 5};
-      for (std::size_t k = 0; k < G; ++k) {
-        if (!(rb[k] > 0)) continue;
-        for (int a = 0; a < 3; ++a)
-          for (int b = 0; b < 3; ++b)
-            T[9 * k + 3 * a + b] = vv[q][6 * k + sym[3 * a + b]] - u[3 * k + a] * mom[q][3 * k + b] -
-                                   mom[q][3 * k + a] * u[3 * k + b] + rho[q][k] * u[3 * k + a] * u[3 * k + b];
-      }
-      sk[q] = T;
-      if (has("kinetic_stress")) F["kinetic_stress"] = T;
-    }
-    if (s.contact) {
-      sc[q] = cs[q];
-      if (has("contact_stress")) F["contact_stress"] = cs[q];
-    }
-    for (std::size_t k = 0; k < G; ++k) {
-      if (!std::isfinite(n[3 * k])) continue;
-      if (s.kinetic) snk[q][k] = nn(&n[3 * k], &sk[q][9 * k]);
-      if (s.contact) snc[q][k] = nn(&n[3 * k], &sc[q][9 * k]);
-    }
-  }
+  const std::vector<double>& n = A.n;
   if (has("normal")) bulk["normal"] = n;
   if (has("sigma_n_kinetic")) bulk["sigma_n_kinetic"] = snk[nc];
   if (has("sigma_n_contact")) bulk["sigma_n_contact"] = snc[nc];
-  std::vector<double> gn(G, kNaN);
+  std::vector<double> gn(G, kNaN), grad(G, kNaN);
   for (std::size_t k = 0; k < G; ++k)
     if (std::isfinite(n[3 * k])) gn[k] = gravity[0] * n[3 * k] + gravity[1] * n[3 * k + 1] + gravity[2] * n[3 * k + 2];
   if (has("g_n")) bulk["g_n"] = gn;
-  // ∇_n σ_n^k = n · ∇(σ_n^k).
-  std::vector<double> grad(G, kNaN);
   if (has("grad_n_sigma_n_kinetic")) {
     const std::vector<double> gx = gradient(g, snk[nc], 0), gz = gradient(g, snk[nc], 2);
     const std::vector<double> gy = g.xyz ? gradient(g, snk[nc], 1) : std::vector<double>(G, 0.0);
     for (std::size_t k = 0; k < G; ++k) grad[k] = n[3 * k] * gx[k] + n[3 * k + 1] * gy[k] + n[3 * k + 2] * gz[k];
     bulk["grad_n_sigma_n_kinetic"] = grad;
   }
-  if (has("flowing")) out.flowing = flowing_layer(g, rb, u, gravity);
+  if (has("flowing")) out.flowing = flowing_layer(g, A.rho[nc], A.u, gravity);
+
+  // Constituents: stress fractions, percolation velocity, Φ_k and Φ_g (docs/theory.md §4).
+  const std::vector<double>& rb = A.rho[nc];
   for (int q = 0; q < nc; ++q) {
-    auto& F = group(q);
+    auto& F = out.data[out.groups[q]];
     std::vector<double> fk(G, kNaN), fc(G, kNaN), du(G, kNaN), pk(G, kNaN), pg(G, kNaN);
     for (std::size_t k = 0; k < G; ++k) {
       fk[k] = ratio(snk[q][k], snk[nc][k]);
       fc[k] = ratio(snc[q][k], snc[nc][k]);
-      if (s.momentum && rho[q][k] > 0 && std::isfinite(n[3 * k])) {
+      if (s.momentum && A.rho[q][k] > 0 && std::isfinite(n[3 * k])) {
         double d = 0;
-        for (int a = 0; a < 3; ++a) d += n[3 * k + a] * (mom[q][3 * k + a] / rho[q][k] - u[3 * k + a]);
+        for (int a = 0; a < 3; ++a) d += n[3 * k + a] * (A.mom[q][3 * k + a] / A.rho[q][k] - A.u[3 * k + a]);
         du[k] = d;
       }
-      const double phi = ratio(rho[q][k], rb[k]);
-      // Φ_k = (f^c − f^k) ∇_n σ_n^k / ρ;  Φ_g = (φ − f^c) g_n   (docs/theory.md §4).
+      // Φ_k = (f^c − f^k) ∇_n σ_n^k / ρ;  Φ_g = (φ − f^c) g_n.
       pk[k] = (fc[k] - fk[k]) * ratio(grad[k], rb[k]);
-      pg[k] = (phi - fc[k]) * gn[k];
+      pg[k] = (ratio(A.rho[q][k], rb[k]) - fc[k]) * gn[k];
     }
     if (has("stress_fraction_kinetic")) F["stress_fraction_kinetic"] = fk;
     if (has("stress_fraction_contact")) F["stress_fraction_contact"] = fc;
