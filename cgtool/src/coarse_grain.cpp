@@ -26,7 +26,8 @@ double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock:
 
 // Frames per batch: one hyperslab read per dataset per batch.
 constexpr std::int64_t kBatch = 64;
-// Thread-private sums are used only when they stay small (doubles per thread).
+// Chunks of a batch summed separately (and in parallel); only while they stay small (doubles).
+constexpr int kSlots = 8;
 constexpr std::size_t kMaxPrivateDoubles = std::size_t{64} << 20;
 
 struct Segment {
@@ -148,8 +149,12 @@ std::vector<Segment> stream_frames(const TrajectoryReader& reader, const Plan& p
                                    std::map<std::string, double>& stages) {
   const TrajectoryMeta& m = reader.meta();
   const std::size_t per_set = shape.G * shape.nc * (1 + (shape.mom ? 3 : 0) + (shape.kin ? 6 : 0) + (shape.con ? 9 : 0));
-  const int nthreads = per_set * threads <= kMaxPrivateDoubles ? threads : 1;
-  std::vector<Sums> priv(nthreads);
+  // Frames of a sub-batch are split into up to kSlots fixed chunks, each summed into its own slot
+  // and taken by whichever thread is free (dynamic: a thread that gets less CPU from the machine
+  // does not hold the others up); the slots are added in a fixed order, so the result does not
+  // depend on which thread did what. Slots only while they stay small.
+  const int nslots = threads > 1 && per_set * kSlots <= kMaxPrivateDoubles ? kSlots : 1;
+  std::vector<Sums> priv(nslots);
   for (auto& s : priv) shape.allocate(s);
   std::vector<Segment> segments;
   double t_read = 0, t_wait = 0, t_part = 0, t_cont = 0, t_reduce = 0;
@@ -180,31 +185,33 @@ std::vector<Segment> stream_frames(const TrajectoryReader& reader, const Plan& p
         segments.push_back(Segment{b, h, {}});
         shape.allocate(segments.back().sums);
       }
-      const int nt = static_cast<int>(std::min<std::int64_t>(nthreads, s1 - s0));
-      for (int t = 0; t < nt; ++t) priv[t].zero();
+      const int ns = static_cast<int>(std::min<std::int64_t>(nslots, s1 - s0));
+      for (int c = 0; c < ns; ++c) priv[c].zero();
       double part = 0, cont = 0;
-#pragma omp parallel for num_threads(nt) schedule(static) reduction(+ : part, cont) if (nt > 1)
-      for (std::int64_t k = s0; k < s1; ++k) {
-        Sums& sm = priv[omp_get_thread_num()];
-        const double* x = batch.position.data() + 3 * nb * k;
-        const auto ta = Clock::now();
-        dep.add_particles(x, batch.velocity.data() + 3 * nb * k, sm);
-        const auto tb = Clock::now();
-        const std::int64_t r0 = batch.row0[k];
-        if (shape.con)
-          dep.add_contacts(x, batch.ci.data() + r0, batch.cj.data() + r0, batch.point.data() + 3 * r0,
-                           batch.force.data() + 3 * r0, static_cast<std::size_t>(batch.row0[k + 1] - r0), sm);
-        part += std::chrono::duration<double>(tb - ta).count();
-        cont += since(tb);
-        const double t = batch.time[k];
-        sm.t_first = sm.frames > 0 ? std::min(sm.t_first, t) : t;
-        sm.t_last = sm.frames > 0 ? std::max(sm.t_last, t) : t;
-        ++sm.frames;
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1) reduction(+ : part, cont) if (ns > 1)
+      for (int c = 0; c < ns; ++c) {
+        Sums& sm = priv[c];
+        for (std::int64_t k = s0 + (s1 - s0) * c / ns; k < s0 + (s1 - s0) * (c + 1) / ns; ++k) {
+          const double* x = batch.position.data() + 3 * nb * k;
+          const auto ta = Clock::now();
+          dep.add_particles(x, batch.velocity.data() + 3 * nb * k, sm);
+          const auto tb = Clock::now();
+          const std::int64_t r0 = batch.row0[k];
+          if (shape.con)
+            dep.add_contacts(x, batch.ci.data() + r0, batch.cj.data() + r0, batch.point.data() + 3 * r0,
+                             batch.force.data() + 3 * r0, static_cast<std::size_t>(batch.row0[k + 1] - r0), sm);
+          part += std::chrono::duration<double>(tb - ta).count();
+          cont += since(tb);
+          const double t = batch.time[k];
+          sm.t_first = sm.frames > 0 ? std::min(sm.t_first, t) : t;
+          sm.t_last = sm.frames > 0 ? std::max(sm.t_last, t) : t;
+          ++sm.frames;
+        }
       }
       t_part += part;
       t_cont += cont;
       const auto tr = Clock::now();
-      for (int t = 0; t < nt; ++t) segments.back().sums.add(priv[t]);
+      for (int c = 0; c < ns; ++c) segments.back().sums.add(priv[c]);
       t_reduce += since(tr);
       s0 = s1;
     }
