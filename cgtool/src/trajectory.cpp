@@ -184,11 +184,13 @@ void TrajectoryReader::read(std::int64_t first, std::int64_t count, std::int64_t
   s_->position().read(uf, uc, us, b.position.data());
   s_->velocity().read(uf, uc, us, b.velocity.data());
   b.row0.assign(count + 1, 0);
-  b.ci.clear();
-  b.cj.clear();
-  b.point.clear();
-  b.force.clear();
-  if (!contacts || count == 0) return;
+  if (!contacts || count == 0) {
+    b.ci.clear();
+    b.cj.clear();
+    b.point.clear();
+    b.force.clear();
+    return;
+  }
   // Contact rows: one read for a contiguous batch, one per frame when strided.
   std::vector<std::int64_t> off(stride == 1 ? count + 1 : 2);
   auto read_rows = [&](std::int64_t r0, std::int64_t r1) {
@@ -212,9 +214,23 @@ void TrajectoryReader::read(std::int64_t first, std::int64_t count, std::int64_t
     s_->offset.read(uf, uc + 1, 1, off.data());
     check(off[0], off[count]);
     for (std::int64_t k = 0; k <= count; ++k) b.row0[k] = off[k] - off[0];
-    read_rows(off[0], off[count]);
+    // Sized once (no clear-and-grow, which would zero-fill ~14 MB per batch of the drum).
+    const auto rows = static_cast<std::size_t>(off[count] - off[0]);
+    b.ci.resize(rows);
+    b.cj.resize(rows);
+    b.point.resize(3 * rows);
+    b.force.resize(3 * rows);
+    const auto ur = static_cast<hsize_t>(off[0]);
+    s_->rows[0].read(ur, rows, 1, b.ci.data());
+    s_->rows[1].read(ur, rows, 1, b.cj.data());
+    s_->rows[2].read(ur, rows, 1, b.point.data());
+    s_->rows[3].read(ur, rows, 1, b.force.data());
     return;
   }
+  b.ci.clear();
+  b.cj.clear();
+  b.point.clear();
+  b.force.clear();
   for (std::int64_t k = 0; k < count; ++k) {
     s_->offset.read(static_cast<hsize_t>(first + k * stride), 2, 1, off.data());
     check(off[0], off[1]);

@@ -335,4 +335,24 @@ TEST(Fields, OnlyCompleteFramesAreRead) {
   }
 }
 
+TEST(Fields, StrideReadsEveryNthFrame) {
+  // stride = 2 over five frames (with contacts) equals the file of frames 0, 2, 4 alone.
+  const std::string dir = cgtest::temp_dir("stride");
+  Cloud c = cloud(5, true);
+  cgtest::write_trajectory(dir + "/all.h5", c.scene, c.frames);
+  cgtest::write_trajectory(dir + "/even.h5", c.scene, {c.frames[0], c.frames[2], c.frames[4]});
+  Options o = small_grid();
+  o.fields = {"density", "kinetic_stress", "contact_stress"};
+  Options strided = o;
+  strided.stride = 2;
+  RunResult a = coarse_grain(dir + "/all.h5", strided, 2, false), b = coarse_grain(dir + "/even.h5", o, 2, false);
+  ASSERT_EQ(a.frames, 3);
+  for (const char* name : {"density", "kinetic_stress", "contact_stress"}) {
+    const auto& x = a.total.data.at("bulk").at(name);
+    const auto& y = b.total.data.at("bulk").at(name);
+    ASSERT_EQ(x.size(), y.size());
+    for (std::size_t k = 0; k < x.size(); ++k) ASSERT_EQ(x[k], y[k]) << name << " " << k;
+  }
+}
+
 }  // namespace
