@@ -38,6 +38,8 @@ struct Sums {
   void allocate(int n_constituents, std::size_t points, bool m, bool k, bool c);
   void zero();
   void add(const Sums& o);  // also merges frames and time range
+  // Adds only o's density and momentum (this one carries only those), frames and time range.
+  void add_density_momentum(const Sums& o);
 };
 
 class Depositor {
@@ -58,6 +60,10 @@ class Depositor {
   void add_split(const double* a, const double* w, double alpha, const double* T1, int c1, const double* T2, int c2,
                  Sums& s) const;
   void images(const double* lo, const double* hi, double (*shifts)[3], int& n) const;
+  // Calls f(n, idx, vx, vy, vz) for chunks of the grid points in the box [lo, hi] (shifted by
+  // `sh`), with v = g − a − sh (vy = 0 in x–z).
+  template <class F>
+  void chunks(const double* lo, const double* hi, const double* sh, const double* a, F&& f) const;
   void min_image(double* d) const;
   Grid g_;
   Kernel k_;
