@@ -90,7 +90,9 @@ SIM_ARGS_paper :=
 SIM_ARGS_smoke := --set drum.radius=6 --set drum.n_spheres=80 --set drum.n_spheroids=80 \
                   --set drum.rotations=0.5 --set drum.output_rotations=0.1
 SIM_SET ?=
-SIM_THREADS ?= $(JOBS)
+# Threads per simulation: JOBS, or 1 under `make -jN` (a sweep runs several simulations at once;
+# two 2-thread runs on 2 cores spin in OpenMP barriers and slow down 50-fold, measured).
+SIM_THREADS ?= $(if $(filter -j%,$(MAKEFLAGS)),1,$(JOBS))
 preset_of = $(if $(filter %-smoke,$1),smoke,paper)
 ar_of = $(patsubst %-smoke,%,$1)
 
