@@ -172,6 +172,18 @@ double total_energy(const Model& m, const State& s) {
   return e;
 }
 
+// An elastic (e = 1), frictionless periodic gas of 30 prolate (AR 2), 30 oblate (AR 0.5) and 30
+// spherical particles of equal volume, inserted at speed 1; dt = 0.001 whatever t_c.
+Model gas_model(double tc) {
+  Model m = box_model({spheroid("prolate", 2.0, 0.5, 1.0), spheroid("oblate", 0.5, 0.5, 1.0), sphere("ball", 0.5, 1.0)},
+                      law_from(1.0, tc, 0.5, 0.0), 0.05 / 50, Vec3(0, 0, 0), Vec3(7, 7, 7), {true, true, true},
+                      Vec3::Zero(), 100.0);
+  m.schedule.insert_count = {30, 30, 30};
+  m.schedule.insert_speed = 1.0;
+  m.seed = 5;
+  return m;
+}
+
 struct GasResult {
   double worst_energy_error;  // largest |E/E0 - 1|, sampled every 500 steps
   double momentum_change;
@@ -180,12 +192,7 @@ struct GasResult {
 };
 
 GasResult spheroid_gas(double tc, int steps) {
-  const ContactLaw law = law_from(1.0, tc, 0.5, 0.0);
-  Model m = box_model({spheroid("prolate", 2.0, 0.5, 1.0), spheroid("oblate", 0.5, 0.5, 1.0), sphere("ball", 0.5, 1.0)},
-                      law, 0.05 / 50, Vec3(0, 0, 0), Vec3(7, 7, 7), {true, true, true}, Vec3::Zero(), 100.0);
-  m.schedule.insert_count = {30, 30, 30};
-  m.schedule.insert_speed = 1.0;
-  m.seed = 5;
+  const Model m = gas_model(tc);
   Simulation sim(m, State{});
   sim.advance_stage();
   auto momentum = [&] {
@@ -235,12 +242,7 @@ TEST(SpheroidGas, ElasticFrictionlessConservesMomentumAndEnergyWithinBound) {
 // step of the elastic gas below. (A version that kept a pair's bound while its bounding spheres
 // were apart missed a contact at step 12 501.)
 TEST(SpheroidGas, SkippedPairsNeverTouch) {
-  const ContactLaw law = law_from(1.0, 0.05, 0.5, 0.0);
-  Model m = box_model({spheroid("prolate", 2.0, 0.5, 1.0), spheroid("oblate", 0.5, 0.5, 1.0), sphere("ball", 0.5, 1.0)},
-                      law, 0.05 / 50, Vec3(0, 0, 0), Vec3(7, 7, 7), {true, true, true}, Vec3::Zero(), 100.0);
-  m.schedule.insert_count = {30, 30, 30};
-  m.schedule.insert_speed = 1.0;
-  m.seed = 5;
+  const Model m = gas_model(0.05);
   Simulation sim(m, State{});
   sim.advance_stage();
   long checks = 0, touching = 0;
