@@ -96,9 +96,12 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
   long contacts = 0;
   double max_overlap = 0.0;
   KernelCounters kernel;
+  long worst_pair = -1;  // the pair of the largest overlap (the lowest index among equals)
 #pragma omp parallel if (np >= static_cast<std::size_t>(kParallelMin))
   {
     KernelCounters kc;  // per thread; integer sums, so the total is the same for any thread count
+    double my_worst = 0.0;
+    long my_pair = -1;
 #pragma omp for schedule(static) reduction(+ : contacts) reduction(max : max_overlap)
     for (std::size_t m = 0; m < np; ++m) {
       const std::size_t k = indices ? static_cast<std::size_t>((*indices)[m]) : m;
@@ -141,7 +144,9 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         pr.f_prev = f.rest;
         pr.in_contact = true;
         ++contacts;
-        max_overlap = std::max(max_overlap, g.delta / std::min(si.min_semi_axis(), sj.min_semi_axis()));
+        const double rel = g.delta / std::min(si.min_semi_axis(), sj.min_semi_axis());
+        max_overlap = std::max(max_overlap, rel);
+        if (rel > my_worst) my_worst = rel, my_pair = static_cast<long>(k);
       } else if (pr.in_contact) {
         // Just opened: the non-elastic force ran from f_prev to its value at delta = 0 over the
         // first part of the step; close the step with the matching impulse, open the next with 0.
@@ -162,11 +167,17 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
       }
     }
 #pragma omp critical(tumbler_kernel_counters)
-    kernel.merge(kc);
+    {
+      kernel.merge(kc);
+      // max_overlap is reduced by now (the loop's barrier): the thread that holds it names the
+      // pair, the lowest index on a tie, so the choice does not depend on the thread count.
+      if (my_pair >= 0 && my_worst == max_overlap && (worst_pair < 0 || my_pair < worst_pair)) worst_pair = my_pair;
+    }
   }
   ForceCounters c;
   c.contacts = contacts;
   c.max_overlap = max_overlap;
+  c.max_overlap_pair = worst_pair;
   c.kernel = kernel;
   return c;
 }

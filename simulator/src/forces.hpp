@@ -73,6 +73,7 @@ struct PairClasses {
 struct ForceCounters {
   long contacts = 0;          // pairs in contact after this evaluation
   double max_overlap = 0.0;   // largest overlap / (smallest semi-axis of the two bodies)
+  long max_overlap_pair = -1; // index into State::pairs of that overlap (-1: no contact)
   KernelCounters kernel;      // iterative kernels: calls, iterations, fallbacks, failures
 };
 

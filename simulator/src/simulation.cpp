@@ -39,7 +39,7 @@ void Simulation::evaluate_forces() {
       ScopedTimer t(times_, contact_timer(type));
       const ForceCounters c = compute_pair_forces(model_, state_, pred_, type, &classes_.of[k], pair_forces_);
       fc.contacts += c.contacts;
-      fc.max_overlap = std::max(fc.max_overlap, c.max_overlap);
+      if (c.max_overlap > fc.max_overlap) fc.max_overlap = c.max_overlap, fc.max_overlap_pair = c.max_overlap_pair;
       counters_.kernel[k].merge(c.kernel);
       if (c.kernel.failures > 0 && counters_.kernel_failure_first_step < 0) {
         counters_.kernel_failure_first_step = state_.step;
@@ -65,12 +65,24 @@ void Simulation::evaluate_forces() {
   // passing through each other (overlap = the radius) counts as a failure then.
   const double bound = state_.stage == Stage::Run ? model_.max_overlap : std::max(model_.max_overlap, 1.0);
   if (fc.max_overlap > bound && failure_.empty()) {
-    char buf[256];
+    char buf[512];
     std::snprintf(buf, sizeof buf,
                   "an overlap of %.3g of the smallest semi-axis, beyond %s = %.3g: the contacts are too soft "
                   "for the impact speeds, or dt too large",
                   fc.max_overlap, state_.stage == Stage::Run ? "time.max_overlap" : "1 while filling", bound);
     failure_ = buf;
+    if (fc.max_overlap_pair >= 0) {  // which pair, for a reproduction
+      const Pair& p = state_.pairs[static_cast<std::size_t>(fc.max_overlap_pair)];
+      auto body = [&](int id) {
+        const Vec3& x = state_.x[id];
+        const Eigen::Quaterniond& q = state_.q[id];
+        char b[200];
+        std::snprintf(b, sizeof b, "%d (%s) at [%.6g, %.6g, %.6g] q [%.6g, %.6g, %.6g, %.6g]", id,
+                      model_.species[state_.species[id]].name.c_str(), x.x(), x.y(), x.z(), q.w(), q.x(), q.y(), q.z());
+        return std::string(b);
+      };
+      failure_ += "; between particles " + body(p.i) + " and " + body(p.j);
+    }
   }
 }
 

@@ -101,6 +101,9 @@ TEST(Stability, OverlapBeyondTheBoundStopsTheRun) {
   sim.advance_stage();
   for (int k = 0; k < 200 && sim.failure().empty(); ++k) sim.step();
   EXPECT_NE(sim.failure().find("max_overlap"), std::string::npos) << sim.failure();
+  // and names the pair, with positions and orientations to reproduce it
+  EXPECT_NE(sim.failure().find("between particles 0 (a) at [-"), std::string::npos) << sim.failure();
+  EXPECT_NE(sim.failure().find("and 1 (a) at ["), std::string::npos) << sim.failure();
   // a gentle collision does not trip it
   State calm = make_state(m, {{0, Vec3(-0.6, 0, 0), Vec3(1, 0, 0)}, {0, Vec3(0.6, 0, 0), Vec3(-1, 0, 0)}});
   Simulation ok(m, calm);
