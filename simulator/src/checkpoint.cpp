@@ -1,6 +1,6 @@
 // Checkpoints: every field of State, plus the scene it belongs to, in one HDF5 file.
 //
-// Layout: root attributes `format_version` = [1, 3] and `kind` = "tumbler-checkpoint";
+// Layout: root attributes `format_version` = [1, 4] and `kind` = "tumbler-checkpoint";
 // /model/{resolved_toml, scene_text, scene_path} (strings); /state/<field> one dataset per State
 // field (scalars as scalar datasets, per-particle Vec3 arrays as [n, 3] float64, the Verlet pairs
 // as parallel arrays pair_i, pair_j, pair_xi, pair_f_prev, pair_in_contact, pair_warm,
@@ -10,7 +10,8 @@
 // Adding a State field is one line in kFields below (name and member pointer, and the minor
 // version that added it); the same line writes and reads it. Files of an older minor version are
 // read with State's defaults for the fields they lack (spheres-only 1.0 files: identity
-// orientations; pair gaps 0, i.e. evaluate). Types handled by put/get: int, bool, Stage, std::int64_t, double,
+// orientations; pair gaps 0, i.e. evaluate; before 1.4 pair_f_prev held only the non-elastic
+// part of the force: such a file resumes with a one-step O(dt^2) error in the pairs in contact). Types handled by put/get: int, bool, Stage, std::int64_t, double,
 // std::string, std::vector<int>, std::vector<Vec3>, std::vector<Quaterniond>, and vectors of
 // Pair members.
 //
@@ -34,8 +35,9 @@ namespace tumbler {
 namespace {
 
 constexpr std::int32_t kCheckpointMajor = 1;
-constexpr std::int32_t kCheckpointMinor = 3;  // 1.1: orientations, pair warm starts; 1.2: insertion
-                                              // rounds; 1.3: pair gap bounds
+constexpr std::int32_t kCheckpointMinor = 4;  // 1.1: orientations, pair warm starts; 1.2: insertion
+                                              // rounds; 1.3: pair gap bounds; 1.4: pair_f_prev the
+                                              // whole force
 constexpr const char* kKind = "tumbler-checkpoint";
 
 static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 arrays are written as [n, 3] doubles");

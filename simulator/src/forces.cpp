@@ -1,6 +1,7 @@
 #include "forces.hpp"
 
 #include "neighbor.hpp"
+#include "rigid_body.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -88,6 +89,47 @@ bool pair_geometry_at(const State& state, double model_dt, Pair& pr, const Speci
   }
 }
 
+// Inverse effective mass of the pair along n: the relative normal acceleration of the contact
+// points per unit normal force on i, translation and rotation of both bodies (fixed bodies: 0).
+double normal_inverse_mass(const Model& model, const State& state, int i, int j, const Vec3& n,
+                           const Vec3& bi, const Vec3& bj) {
+  auto body = [&](int p, const Vec3& b) {
+    if (p >= state.n_bulk) return 0.0;
+    const Species& s = model.species[state.species[p]];
+    if (s.is_sphere()) return 1.0 / s.mass;  // a sphere's normal passes through its centre
+    const Vec3 c = b.cross(n);
+    return 1.0 / s.mass + c.dot(inverse_inertia_times(state.q[p], s.inertia_body, c));
+  };
+  return body(i, bi) + body(j, bj);
+}
+
+// The relative normal speed (> 0 approaching) the normal dashpot sees at t_{n+1}. Velocity
+// Verlet gives u_{n+1} = u_n + dt/2 (alpha_n + alpha_{n+1}) for the contact points' relative
+// normal velocity u and acceleration alpha. Of alpha_{n+1}, the pair's own force is taken at
+// t_{n+1} (its elastic part is known, its dashpot -gamma_n u_{n+1} implicitly), the other forces
+// on the two bodies as they were at t_n. The pair's own dashpot is then stable for any stiffness
+// and lever arm (an explicit predictor is not: for thin discs, whose rim contacts act through
+// lever arms of the disc radius, the Adams-Bashforth predictor went unstable at t_c/50), and a
+// binary collision is integrated to second order. docs/contact-model.md has the derivation.
+double dashpot_normal_speed(const Model& model, const State& state, const Pair& pr, const ContactLaw& law,
+                            const Vec3& n, int i, int j, const Vec3& bi, const Vec3& bj, double elastic_n) {
+  const double half = 0.5 * model.dt;
+  // Velocities at t_n from the half-step ones (state.v holds v_{n+1/2}); fixed bodies move
+  // kinematically: their velocity now, no acceleration.
+  auto at_n = [&](int p, const std::vector<Vec3>& v, const std::vector<Vec3>& a) -> Vec3 {
+    return p < state.n_bulk ? Vec3(v[p] - half * a[p]) : v[p];
+  };
+  auto accel = [&](int p, const std::vector<Vec3>& a) -> Vec3 { return p < state.n_bulk ? a[p] : Vec3::Zero(); };
+  const double u_n = relative_velocity(n, at_n(i, state.v, state.a), at_n(i, state.w, state.alpha), bi,
+                                       at_n(j, state.v, state.a), at_n(j, state.w, state.alpha), bj).vn;
+  const double alpha_n = relative_velocity(n, accel(i, state.a), accel(i, state.alpha), bi,
+                                           accel(j, state.a), accel(j, state.alpha), bj).vn;
+  const double w = normal_inverse_mass(model, state, i, j, n, bi, bj);
+  // Own normal force on i along n at t_n (0 if the pair was apart) and, elastic, at t_{n+1}.
+  const double own_n = pr.in_contact ? pr.f_prev.dot(n) : 0.0;
+  return (u_n + half * (2.0 * alpha_n + w * (elastic_n - own_n))) / (1.0 + half * w * law.gamma_n);
+}
+
 template <PairType T>
 ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
                         const std::vector<int>* indices, PairForces& out) {
@@ -121,40 +163,47 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
           relative_velocity(g.n, state.v[i], state.w[i], bi, state.v[j], state.w[j], bj);
       const double ddelta = drift.vn * dt;
 
+      // The dashpots' relative velocity: v* from the particles' predictors, except its normal part,
+      // which comes from the pair's own implicit prediction (dashpot_normal_speed).
+      auto dashpot_velocity = [&](double elastic_n) {
+        RelativeVelocity rv = relative_velocity(g.n, pred.v[i], pred.w[i], bi, pred.v[j], pred.w[j], bj);
+        rv.vn = dashpot_normal_speed(model, state, pr, law, g.n, i, j, bi, bj, elastic_n);
+        return rv;
+      };
+
       if (g.delta > 0.0) {
         // Advance the tangential spring with the half-step slip (midpoint rule), then project.
         // On the step a contact closes, only the slip after closing counts. The slip is tangent to
         // the new normal already, so one projection (of the old spring) suffices.
+        const double inside = pr.in_contact ? 1.0 : inside_fraction(g.delta, ddelta);
         project_spring(pr.xi, g.n);
-        pr.xi += drift.vt * (pr.in_contact ? dt : dt * inside_fraction(g.delta, ddelta));
-        const RelativeVelocity rv =
-            relative_velocity(g.n, pred.v[i], pred.w[i], bi, pred.v[j], pred.w[j], bj);
-        const ContactForce f = contact_force(law, g.delta, g.n, rv, pr.xi);
-        Vec3 rest_close = f.rest;
-        if (!pr.in_contact) rest_close *= 2.0 * inside_fraction(g.delta, ddelta);  // just closed
+        pr.xi += drift.vt * (dt * inside);
+        const ContactForce f = contact_force(law, g.delta, g.n, dashpot_velocity(-law.kn * g.delta), pr.xi);
         out.f_open[k] = f.total();
         out.b_i[k] = bi;
         out.b_j[k] = bj;
         if (pr.in_contact) {
           out.state[k] = kTouching;
         } else {
-          out.f_close[k] = f.elastic + rest_close;
+          // Just closed: the force ran from 0 at the touch to f over the last `inside` of the step;
+          // the trapezoid over that part, as the closing half of the step's kick (the elastic part
+          // rises linearly from 0, the dashpot jumps in and is taken as constant).
+          out.f_close[k] = inside * f.elastic + 2.0 * inside * f.rest;
           out.state[k] = kClosed;
         }
-        pr.f_prev = f.rest;
+        pr.f_prev = f.total();
         pr.in_contact = true;
         ++contacts;
         const double rel = g.delta / std::min(si.min_semi_axis(), sj.min_semi_axis());
         max_overlap = std::max(max_overlap, rel);
         if (rel > my_worst) my_worst = rel, my_pair = static_cast<long>(k);
       } else if (pr.in_contact) {
-        // Just opened: the non-elastic force ran from f_prev to its value at delta = 0 over the
-        // first part of the step; close the step with the matching impulse, open the next with 0.
-        const RelativeVelocity rv =
-            relative_velocity(g.n, pred.v[i], pred.w[i], bi, pred.v[j], pred.w[j], bj);
+        // Just opened: the force ran from f_prev to its value at delta = 0 (the dashpot alone) over
+        // the first part of the step; close the step with the trapezoid over that part, open the
+        // next with 0.
         Vec3 xi = pr.xi;
         project_spring(xi, g.n);
-        const ContactForce f_end = contact_force(law, 0.0, g.n, rv, xi);
+        const ContactForce f_end = contact_force(law, 0.0, g.n, dashpot_velocity(0.0), xi);
         const double frac = inside_fraction(g.delta, ddelta);
         const Vec3 fc = frac * (pr.f_prev + f_end.rest) - pr.f_prev;
         out.state[k] = kOpened;

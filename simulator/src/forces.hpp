@@ -3,14 +3,15 @@
 // Time integration is velocity Verlet (integrator.hpp). Two refinements keep collisions accurate
 // at the paper's strong damping (e = 0.1, where the dashpot force jumps by gamma_n |v_n| when a
 // contact opens or closes):
-//  * dashpots see a predicted end-of-step velocity, v* = v_n + dt (3/2 a_n - 1/2 a_{n-1})
-//    (second order), not the half-step velocity (first order: a 4 % error in e at dt = t_c/50);
-//  * on the step where a contact closes or opens, the non-elastic part of its force is integrated
-//    only over the part of the step the contact existed (trapezoid over that fraction). The
-//    force used to close the step then differs from the one that opens the next, so each pair
-//    yields two forces, `close` and `open`; they are equal except on those steps.
-// Elastic normal forces are continuous at delta = 0 and left as plain Verlet, so an elastic
-// frictionless system keeps Verlet's symplectic energy behaviour.
+//  * dashpots see a second-order estimate of the end-of-step velocity, not the half-step velocity
+//    (first order: a 4 % error in e at dt = t_c/50). Tangential: the particles' predictor
+//    v* = v_n + dt (3/2 a_n - 1/2 a_{n-1}); normal: the pair's own implicit prediction
+//    (dashpot_normal_speed in forces.cpp), stable however light the pair is along n;
+//  * on the step where a contact closes or opens, its force is integrated only over the part of
+//    the step the contact existed (trapezoid over that fraction: the elastic part runs linearly
+//    from 0, the dashpot jumps). The force used to close the step then differs from the one that
+//    opens the next, so each pair yields two forces, `close` and `open`; they are equal except on
+//    those steps.
 #pragma once
 
 #include "contact.hpp"

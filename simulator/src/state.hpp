@@ -24,7 +24,7 @@ const char* stage_name(Stage s);
 struct Pair {
   std::int32_t i = 0, j = 0;
   Vec3 xi = Vec3::Zero();          // tangential spring (history), in the current tangent plane
-  Vec3 f_prev = Vec3::Zero();      // previous step's non-elastic force on i (for entry/exit correction)
+  Vec3 f_prev = Vec3::Zero();      // previous step's force on i (for the entry/exit correction)
   Vec3 warm = Vec3::Zero();        // spheroid pairs: the last midway point, in i's body frame
   double gap = 0.0;                // spheroid pairs: a lower bound on the distance between the
                                    // surfaces (0: unknown, evaluate); see forces.cpp

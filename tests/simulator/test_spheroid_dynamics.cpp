@@ -402,3 +402,38 @@ TEST(SpheroidUnitAspect, BehavesLikeSphereToRoundOff) {
   EXPECT_LT(dw, 1e-9);
   EXPECT_GT(a.w[0].norm(), 0.1);  // something happened: friction spun the particles
 }
+
+// ---- a disc on supports under its rim comes to rest (dashpot stability) -----------------------
+
+// A disc (AR 0.1, e = 0.1, t_c/50) laid flat on n fixed beads on a ring under its rim. Each
+// contact acts on the disc's rocking modes through a lever arm of nearly the disc radius, so the
+// pair is light along its normal (inverse effective mass 1/m + rho^2/I_perp, about 5 times that of
+// two spheres). The dashpots' explicit Adams-Bashforth velocity predictor is unstable there: the
+// disc never came to rest (|v| ~ 3e-3 after 10 time units with 8 beads, chattering on and off its
+// supports); the pair's own implicit prediction (forces.cpp) lets it settle to round-off.
+TEST(SpheroidOnSupports, DiscOnBeadsUnderItsRimComesToRest) {
+  const double tc = 0.05, bead = 0.25, rho = 0.95;
+  const ContactLaw law = law_from(0.1, tc, 0.5, 0.5);
+  for (int n_beads : {6, 8}) {
+    Model m = box_model({spheroid("disc", 0.1, 0.5, 1.0), sphere("bead", bead, 1.0, true)}, law, tc / 50,
+                        Vec3(-6, -6, -6), Vec3(6, 6, 6), {false, false, false}, Vec3(0, 0, -1), 10.0);
+    const Vec3 e = m.species[0].semi_axes;  // a (axis), b, b
+    const double z0 = e.x() * std::sqrt(1.0 - rho * rho / (e.y() * e.y())) + bead + 0.02;  // 0.02 above
+    std::vector<P> ps{{0, Vec3(0, 0, z0), Vec3::Zero(), Vec3::Zero(),
+                       Eigen::Quaterniond(Eigen::AngleAxisd(-std::numbers::pi / 2 + 0.01, Vec3::UnitY()))}};
+    for (int c = 0; c < n_beads; ++c) {
+      const double phi = 2.0 * std::numbers::pi * c / n_beads;
+      ps.push_back({1, Vec3(rho * std::cos(phi), rho * std::sin(phi), 0.0)});
+    }
+    Simulation sim(m, make_state(m, ps));
+    sim.advance_stage();
+    while (sim.state().time < 10.0) sim.step();
+    const State& st = sim.state();
+    std::printf("disc on %d beads: |v| %.1e, |w| %.1e, contacts %ld, largest overlap %.4f of a\n", n_beads,
+                st.v[0].norm(), st.w[0].norm(), sim.counters().contacts_last, sim.counters().max_overlap);
+    EXPECT_TRUE(sim.failure().empty()) << sim.failure();
+    EXPECT_EQ(sim.counters().contacts_last, n_beads);  // resting on every bead
+    EXPECT_LT(st.v[0].norm(), 1e-8) << n_beads << " beads";
+    EXPECT_LT(st.w[0].norm(), 1e-8) << n_beads << " beads";
+  }
+}
