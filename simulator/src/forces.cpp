@@ -89,20 +89,6 @@ bool pair_geometry_at(const State& state, double model_dt, Pair& pr, const Speci
   }
 }
 
-// Inverse effective mass of the pair along n: the relative normal acceleration of the contact
-// points per unit normal force on i, translation and rotation of both bodies (fixed bodies: 0).
-double normal_inverse_mass(const Model& model, const State& state, int i, int j, const Vec3& n,
-                           const Vec3& bi, const Vec3& bj) {
-  auto body = [&](int p, const Vec3& b) {
-    if (p >= state.n_bulk) return 0.0;
-    const Species& s = model.species[state.species[p]];
-    if (s.is_sphere()) return 1.0 / s.mass;  // a sphere's normal passes through its centre
-    const Vec3 c = b.cross(n);
-    return 1.0 / s.mass + c.dot(inverse_inertia_times(state.q[p], s.inertia_body, c));
-  };
-  return body(i, bi) + body(j, bj);
-}
-
 // The relative normal speed (> 0 approaching) the normal dashpot sees at t_{n+1}. Velocity
 // Verlet gives u_{n+1} = u_n + dt/2 (alpha_n + alpha_{n+1}) for the contact points' relative
 // normal velocity u and acceleration alpha. Of alpha_{n+1}, the pair's own force is taken at
@@ -111,23 +97,36 @@ double normal_inverse_mass(const Model& model, const State& state, int i, int j,
 // and lever arm (an explicit predictor is not: for thin discs, whose rim contacts act through
 // lever arms of the disc radius, the Adams-Bashforth predictor went unstable at t_c/50), and a
 // binary collision is integrated to second order. docs/contact-model.md has the derivation.
+//
+// w is the pair's inverse effective mass along n: the relative normal acceleration of the contact
+// points per unit normal force on i, from the translation and rotation of both bodies (fixed
+// bodies: 0; a sphere's normal passes through its centre, so it adds only 1/m).
+template <PairType T>
 double dashpot_normal_speed(const Model& model, const State& state, const Pair& pr, const ContactLaw& law,
-                            const Vec3& n, int i, int j, const Vec3& bi, const Vec3& bj, double elastic_n) {
-  const double half = 0.5 * model.dt;
-  // Velocities at t_n from the half-step ones (state.v holds v_{n+1/2}); fixed bodies move
-  // kinematically: their velocity now, no acceleration.
-  auto at_n = [&](int p, const std::vector<Vec3>& v, const std::vector<Vec3>& a) -> Vec3 {
-    return p < state.n_bulk ? Vec3(v[p] - half * a[p]) : v[p];
-  };
-  auto accel = [&](int p, const std::vector<Vec3>& a) -> Vec3 { return p < state.n_bulk ? a[p] : Vec3::Zero(); };
-  const double u_n = relative_velocity(n, at_n(i, state.v, state.a), at_n(i, state.w, state.alpha), bi,
-                                       at_n(j, state.v, state.a), at_n(j, state.w, state.alpha), bj).vn;
-  const double alpha_n = relative_velocity(n, accel(i, state.a), accel(i, state.alpha), bi,
-                                           accel(j, state.a), accel(j, state.alpha), bj).vn;
-  const double w = normal_inverse_mass(model, state, i, j, n, bi, bj);
-  // Own normal force on i along n at t_n (0 if the pair was apart) and, elastic, at t_{n+1}.
+                            const Vec3& n, const Vec3& bi, const Vec3& bj, double u_half, double elastic_n) {
+  // With u_n = u_{n+1/2} - dt/2 alpha_n (state.v holds the half-step velocities):
+  //   u_{n+1} (1 + dt/2 w gamma_n) = u_{n+1/2} + dt/2 (alpha_n + w (F_el,n+1 - F_n)).
+  const int i = pr.i, j = pr.j;
+  const bool j_free = j < state.n_bulk;
+  const Vec3 a_j = j_free ? state.a[j] : Vec3::Zero();
+  double alpha_n, w = law.inv_mass_sum;
+  if constexpr (T == PairType::SphereSphere) {  // no rotation along n
+    alpha_n = (state.a[i] - a_j).dot(n);
+  } else {
+    const Vec3 alpha_j = j_free ? state.alpha[j] : Vec3::Zero();
+    alpha_n = relative_velocity(n, state.a[i], state.alpha[i], bi, a_j, alpha_j, bj).vn;
+    auto rotation = [&](int p, const Vec3& b) {
+      const Species& s = model.species[state.species[p]];
+      if (s.is_sphere()) return 0.0;
+      const Vec3 c = b.cross(n);
+      return c.dot(inverse_inertia_times(state.q[p], s.inertia_body, c));
+    };
+    w += rotation(i, bi) + (j_free ? rotation(j, bj) : 0.0);
+  }
+  // The pair's own normal force on i along n at t_n (0 if it was apart) and, elastic, at t_{n+1}.
   const double own_n = pr.in_contact ? pr.f_prev.dot(n) : 0.0;
-  return (u_n + half * (2.0 * alpha_n + w * (elastic_n - own_n))) / (1.0 + half * w * law.gamma_n);
+  const double half = 0.5 * model.dt;
+  return (u_half + half * (alpha_n + w * (elastic_n - own_n))) / (1.0 + half * w * law.gamma_n);
 }
 
 template <PairType T>
@@ -167,7 +166,7 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
       // which comes from the pair's own implicit prediction (dashpot_normal_speed).
       auto dashpot_velocity = [&](double elastic_n) {
         RelativeVelocity rv = relative_velocity(g.n, pred.v[i], pred.w[i], bi, pred.v[j], pred.w[j], bj);
-        rv.vn = dashpot_normal_speed(model, state, pr, law, g.n, i, j, bi, bj, elastic_n);
+        rv.vn = dashpot_normal_speed<T>(model, state, pr, law, g.n, bi, bj, drift.vn, elastic_n);
         return rv;
       };
 

@@ -55,6 +55,9 @@ struct ContactLaw {
   double kt = 0.0;
   double gamma_t = 0.0;
   double mu = 0.0;
+  // Derived, set by Simulation from the two species: 1/m_a + 1/m_b, a fixed species counting 0
+  // (the translational part of a pair's inverse effective mass, used by the normal dashpot).
+  double inv_mass_sum = 0.0;
 };
 
 // Axis-aligned domain. Periodic axes wrap positions into [lo, hi); non-periodic axes are open

@@ -15,7 +15,16 @@ double StageTimes::total() const {
   return t;
 }
 
-Simulation::Simulation(Model model, State state) : model_(std::move(model)), state_(std::move(state)) {}
+Simulation::Simulation(Model model, State state) : model_(std::move(model)), state_(std::move(state)) {
+  const int ns = model_.n_species();
+  for (int a = 0; a < ns; ++a)
+    for (int b = 0; b < ns; ++b) {
+      double w = 0.0;
+      for (int s : {a, b})
+        if (!model_.species[s].fixed) w += 1.0 / model_.species[s].mass;
+      model_.laws[a * ns + b].inv_mass_sum = w;
+    }
+}
 
 void Simulation::evaluate_forces() {
   if (farthest_fixed_ == -2) farthest_fixed_ = farthest_fixed(model_, state_);

@@ -362,7 +362,7 @@ std::unique_ptr<TrajectoryWriter> TrajectoryWriter::create(const std::string& pa
   }();
   file.flush();
   auto impl = std::make_unique<Impl>(Impl{std::move(file), std::move(layout), state.n_bulk, n - state.n_bulk,
-                                          model.output.contacts, 0, 0, false});
+                                          model.output.contacts, 0, 0, false, {}});
   return std::unique_ptr<TrajectoryWriter>(new TrajectoryWriter(std::move(impl)));
 }
 
@@ -471,7 +471,7 @@ std::unique_ptr<TrajectoryWriter> TrajectoryWriter::reopen(const std::string& pa
   truncate(layout, static_cast<hsize_t>(frames), static_cast<hsize_t>(in.rows));  // after a rebuild: no-op
   file.flush();
   auto impl = std::make_unique<Impl>(Impl{std::move(file), std::move(layout), in.n_bulk, in.n_fixed,
-                                          model.output.contacts, frames, in.rows, false});
+                                          model.output.contacts, frames, in.rows, false, {}});
   return std::unique_ptr<TrajectoryWriter>(new TrajectoryWriter(std::move(impl)));
 }
 
