@@ -12,6 +12,7 @@
 #   make test-sanitize                   the tests under AddressSanitizer + UBSan
 #   make bench-sim AR=1                  simulator benchmark on the paper drum
 #   make bench-kernels                   time per call of the spheroid pair kernels
+#   make bench [BENCH_ARGS=--quick]      run time against error: regenerates docs/benchmarks.md
 #   make build                           just build (Release)
 
 AR ?= 1
@@ -64,6 +65,14 @@ bench-cg: build
 
 bench-kernels: build
 	$(BUILD)/bench/bench-kernels
+
+# The benchmark suite (bench/suite/README.md): measures, then rewrites docs/benchmarks.md and
+# docs/benchmarks/*.png; inputs it simulates are cached in $(BUILD)/bench-cache/. BENCH_ARGS adds
+# run.py options, e.g. BENCH_ARGS="--only cg_settings" or "--quick".
+BENCH_ARGS ?=
+.PHONY: bench
+bench: build
+	$(PY) bench/suite/run.py --build $(BUILD) --out docs $(BENCH_ARGS)
 
 clean:
 	rm -rf $(BUILD) build-sanitize

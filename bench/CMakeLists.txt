@@ -9,3 +9,6 @@ add_executable(bench-cg bench_cg.cpp)
 target_link_libraries(bench-cg PRIVATE tumbler_cg CLI11::CLI11)
 target_compile_definitions(bench-cg PRIVATE TUMBLER_BINARY_DIR="${PROJECT_BINARY_DIR}")
 add_dependencies(bench-cg tumbler-sim)
+
+# The benchmark suite (make bench) is Python; its metric test is registered here.
+add_subdirectory(suite)

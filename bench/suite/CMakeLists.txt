@@ -1,0 +1,8 @@
+# The error metrics of the benchmark suite (make bench), tested against closed-form differences.
+# Debian's python3 has numpy (the python3 first on PATH may not).
+find_program(TUMBLER_SYSTEM_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT TUMBLER_SYSTEM_PYTHON)
+  find_program(TUMBLER_SYSTEM_PYTHON NAMES python3 REQUIRED)
+endif()
+add_test(NAME bench_suite_metrics COMMAND ${TUMBLER_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_metrics.py)
+set_tests_properties(bench_suite_metrics PROPERTIES LABELS unit TIMEOUT 60)

@@ -1,0 +1,306 @@
+"""Section: cgtool's frame stride, grid and kernel width/type against run time and field error.
+
+One drum trajectory (AR 2.5, cached) is coarse-grained with one setting varied at a time from a
+base setting; each run is compared with the finest setting of its sweep (cgfields.errors). All
+runs use blocks = 2 (measured to cost < 3 % here), whose two half-window fields give the
+sampling noise of each run (cgfields.half_window_noise).
+"""
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import cgfields  # noqa: E402
+from cgfields import FIELDS, LABEL  # noqa: E402
+from suite import Section, fmt, md_table  # noqa: E402
+
+TITLE = "cgtool: frame stride, grid and kernel against time and error"
+
+# The drum: a fifth of the paper's area at the paper's fill (320 of 2000 bulk particles at R = 6
+# instead of 15), AR 2.5, half a turn of run-in, then 1.5 turns (three half rotations, as the
+# paper's S) at the default Δt_out = 0.01.
+FULL = dict(
+    sim=["--ar", "2.5", "--set", "drum.radius=6", "--set", "drum.n_spheres=160", "--set", "drum.n_spheroids=160",
+         "--set", "drum.rotations=0.5", "--set", "drum.output_rotations=1.5"],
+    dt_out=[0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0],
+    grids=[20, 30, 40, 60, 80, 120],
+    widths=[0.5, 0.75, 1.0, 1.5, 2.0],
+    sweep_stride=10,      # grid and width sweeps: every 10th frame (Δt_out = 0.1)
+    width_grid=80,        # width sweep grid: Δx = 0.15, c/Δx = 3.3 at the smallest width
+)
+QUICK = dict(
+    sim=["--ar", "2.5", "--set", "drum.radius=6", "--set", "drum.n_spheres=80", "--set", "drum.n_spheroids=80",
+         "--set", "drum.rotations=0.25", "--set", "drum.output_rotations=0.05"],
+    dt_out=[0.01, 0.1], grids=[20, 40], widths=[0.5, 1.0], sweep_stride=1, width_grid=40,
+)
+BASE = {"grid": 60, "width": 1.0, "kernel": "lucy"}   # cgtool's and pipeline/cg.toml's defaults
+DT_FRAME = 0.01                                       # output.interval of the simulation
+
+
+def sets_of(stride, grid, width, kernel):
+    return {"stride": stride, "grid.nx": grid, "grid.nz": grid, "kernel.width": width,
+            "kernel.type": kernel, "blocks": 2}
+
+
+def measure(ctx, traj, label, sets):
+    out = ctx.scratch(label.replace(" ", "_").replace("=", ""))
+    seconds, summary = cgfields.run_cg(ctx, traj, out, sets)
+    q = cgfields.load(out)
+    ctx.progress(f"{label}: {q['frames']} frames in {seconds:.1f} s")
+    return {"label": label, "seconds": seconds, "frames": q["frames"], "q": q, "sets": sets}
+
+
+def compare(runs, ref):
+    for r in runs:
+        r["err"] = cgfields.errors(r["q"], ref["q"])
+        r["noise"] = cgfields.half_window_noise(r["q"])
+        r["means"] = cgfields.flowing_means(r["q"])
+
+
+def error_table(runs, first_col, extra_col=None):
+    header = [first_col] + ([extra_col[0]] if extra_col else []) + ["frames", "time (s)"]
+    header += [f"{LABEL[n]} rms" for n in FIELDS] + [f"⟨{LABEL[n]}⟩" for n in ("Phi_k", "Phi_g")] + ["S (abs)"]
+    rows = []
+    for r in runs:
+        e = r["err"]
+        row = [r["label"]] + ([extra_col[1](r)] if extra_col else []) + [r["frames"], fmt(r["seconds"], 3)]
+        row += [fmt(e[f"rms_{n}"], 2) for n in FIELDS] + [fmt(e[f"mean_{n}"], 2) for n in ("Phi_k", "Phi_g")]
+        row += [fmt(e["S"], 2)]
+        rows.append(row)
+    return md_table(header, rows)
+
+
+def noise_table(runs, first_col):
+    header = [first_col] + [f"{LABEL[n]} rms" for n in FIELDS] + [f"⟨{LABEL[n]}⟩" for n in ("Phi_k", "Phi_g")]
+    header += ["S sem", "⟨Φ_k⟩ value", "⟨Φ_g⟩ value", "S (mean of halves)"]
+    rows = []
+    for r in runs:
+        n = r["noise"]
+        q = r["q"]
+        row = [r["label"]] + [fmt(n[f"rms_{f}"], 2) for f in FIELDS] + [fmt(n[f"mean_{f}"], 2) for f in ("Phi_k", "Phi_g")]
+        row += [fmt(n["S"], 2), fmt(r["means"]["Phi_k"], 3), fmt(r["means"]["Phi_g"], 3),
+                f"{fmt(q['S_mean'], 3)} ({len(q['S'])} halves)"]
+        rows.append(row)
+    return md_table(header, rows)
+
+
+COLOURS = {"phi": "tab:blue", "sigma": "tab:green", "Phi_k": "tab:red", "Phi_g": "tab:purple"}
+
+
+def plot(ctx, name, groups, title):
+    """Time against error, one panel for the field RMS errors and one for the means and S.
+    groups: [(legend suffix, line style, runs)]."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for suffix, style, runs in groups:
+        t = np.array([r["seconds"] for r in runs])
+        for n in FIELDS:
+            e = np.array([r["err"][f"rms_{n}"] for r in runs])
+            keep = e > 0
+            axes[0].plot(t[keep], e[keep], style, color=COLOURS[n], marker="o", ms=4, label=f"{LABEL[n]}{suffix}")
+        for key, colour, lab in (("mean_Phi_k", "tab:red", "⟨Φ_k⟩"), ("mean_Phi_g", "tab:purple", "⟨Φ_g⟩"),
+                                 ("S", "k", "S (absolute)")):
+            e = np.array([r["err"][key] for r in runs])
+            keep = e > 0
+            axes[1].plot(t[keep], e[keep], style, color=colour, marker="s", ms=4, label=f"{lab}{suffix}")
+        for r in runs:
+            if r["err"]["rms_phi"] > 0:
+                axes[0].annotate(r["label"], (r["seconds"], r["err"]["rms_phi"]), fontsize=7,
+                                 xytext=(3, 3), textcoords="offset points")
+    axes[0].set_ylabel("relative RMS error over the flowing layer")
+    axes[1].set_ylabel("error of the flowing-layer mean / layer RMS; S: absolute")
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("wall time of tumbler-cg, 1 thread (s)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(title)
+    path = ctx.figure(fig, name)
+    plt.close(fig)
+    return path
+
+
+def stride_sweep(ctx, traj, p):
+    runs = []
+    for dt in p["dt_out"]:
+        stride = max(1, round(dt / DT_FRAME))
+        runs.append(measure(ctx, traj, f"{dt:g}", sets_of(stride, BASE["grid"], BASE["width"], BASE["kernel"])))
+    compare(runs, runs[0])
+    return runs
+
+
+def grid_sweep(ctx, traj, p):
+    runs = [measure(ctx, traj, f"{g}²", sets_of(p["sweep_stride"], g, BASE["width"], BASE["kernel"]))
+            for g in p["grids"]]
+    compare(runs, runs[-1])
+    return runs
+
+
+def width_sweep(ctx, traj, p):
+    runs = {k: [measure(ctx, traj, f"{k} c={w:g}", sets_of(p["sweep_stride"], p["width_grid"], w, k))
+                for w in p["widths"]] for k in ("lucy", "gaussian")}
+    ref = runs["lucy"][0]
+    compare(runs["lucy"] + runs["gaussian"], ref)
+    return runs
+
+
+def every(stride):
+    return "Every frame" if stride == 1 else f"Every {stride}th frame"
+
+
+def domain_edge(q):
+    return float(q["x"][-1] - q["x"][0]) * len(q["x"]) / (len(q["x"]) - 1)
+
+
+def run(ctx):
+    p = QUICK if ctx.quick else FULL
+    folder, info = ctx.cached_simulation("cg-drum-ar2.5", p["sim"])
+    traj = f"{folder}/trajectory.h5"
+    strides = stride_sweep(ctx, traj, p)
+    grids = grid_sweep(ctx, traj, p)
+    widths = width_sweep(ctx, traj, p)
+    ref_q = strides[0]["q"]
+    L = domain_edge(ref_q)
+    figs = [plot(ctx, "stride", [("", "-", strides)], "frame stride (grid 60², Lucy c = 1)"),
+            plot(ctx, "grid", [("", "-", grids)], f"grid ({every(p['sweep_stride']).lower()}, Lucy c = 1)"),
+            plot(ctx, "width", [(" Lucy", "-", widths["lucy"]), (" Gaussian", "--", widths["gaussian"])],
+                 f"kernel width and type (grid {p['width_grid']}², {every(p['sweep_stride']).lower()})")]
+    md = describe_input(p, info, ref_q, L)
+    md += stride_text(strides, figs[0])
+    md += grid_text(grids, figs[1], p, L)
+    md += width_text(widths, figs[2], p, L)
+    md += defaults_text(strides, grids, widths, p, L, info["seconds"])
+    return Section(md, figs)
+
+
+def describe_input(p, info, q, L):
+    n_flow = int(q["flowing"].sum())
+    return (
+        "**Input.** One trajectory, made once and cached (`tumbler-sim "
+        f"{' '.join(p['sim'])}`, {info['seconds']:.0f} s on 1 thread when it was made, {info['created']}): "
+        "a drum of radius 6 at the paper's fill, AR 2.5, frames every 0.01 time units with contacts. "
+        "Every run is `tumbler-cg -j 1` with one option changed from the base setting (stride 1, "
+        f"grid 60² over the drum's [−R, R]² = {L:g} d square, Lucy, c = 1: cgtool's defaults) and `blocks = 2`; "
+        "the time is the wall time of the whole command (reading, CG, writing fields.h5 and vti) on a machine "
+        "shared with other work, so it is good to ±20 %.\n\n"
+        "**Errors.** Against the finest setting of each sweep (marked *ref*), in the spheres' constituent (the "
+        "spheroids' φ, Φ_k, Φ_g are fixed by the spheres': Σ_ν φ^ν = 1, Σ_ν Φ^ν = 0 at every point):\n"
+        "- *rms*: the relative RMS difference over the reference's flowing layer, "
+        "√(Σ|a − a_ref|² / Σ|a_ref|²) (Frobenius norm for σ = σ^c + σ^k, the bulk contact + kinetic stress); "
+        "a coarser grid is interpolated bilinearly onto the reference grid (`bench/suite/metrics.py`);\n"
+        "- ⟨Φ_k⟩, ⟨Φ_g⟩: error of the flowing-layer mean (each run's own layer, as in cg-summary.json), divided by "
+        "the reference's RMS over its layer (⟨Φ_k⟩ is often near 0, so a plain relative error would blow up);\n"
+        "- S: absolute difference of the mean of S over the half rotations.\n\n"
+        "**Discretisation error or sampling noise.** The grid and width sweeps use the same frames in every run, "
+        "so their differences are discretisation (grid) and smoothing (width, kernel) effects, not sampling noise. "
+        "The stride sweep changes the frames averaged, so its error is sampling noise. The noise of each run is "
+        "estimated from its own two half windows (blocks = 2: the halves a, b give σ_mean ≈ |a − b|/2, in the "
+        "same norms) and, for S, by the standard error of the mean over the half rotations. This is the "
+        "uncertainty of the window's mean about the long-time mean, slow changes of the bed between the halves "
+        "included, so it is an upper estimate of the noise; a setting whose error is below it changes the "
+        "result by less than the trajectory's length can resolve. The reference's flowing layer has "
+        f"{n_flow} of {q['flowing'].size} grid points.\n\n")
+
+
+def stride_text(runs, fig):
+    ref = runs[0]
+    noise = ref["noise"]
+    md = "### Frame stride (Δt_out)\n\n"
+    md += (f"Base setting, every stride-th frame (Δt_out = stride × 0.01); reference *ref* = Δt_out 0.01 "
+           f"({ref['frames']} frames).\n\n")
+    runs[0]["label"] += " (ref)"
+    md += error_table(runs, "Δt_out") + "\n\n"
+    md += "Sampling noise of each run (half-window estimate; ⟨Φ⟩ and S values for scale):\n\n"
+    md += noise_table(runs, "Δt_out") + "\n\n"
+    md += f"![time against error, frame stride]({fig})\n\n"
+    return md
+
+
+def grid_text(runs, fig, p, L):
+    md = "### Grid resolution\n\n"
+    md += (f"{every(p['sweep_stride'])} (Δt_out = {p['sweep_stride'] * DT_FRAME:g}), Lucy c = 1, "
+           f"n × n points over the {L:g} d square; reference *ref* = {runs[-1]['label']}. Δx/c is what transfers "
+           "to another drum: the paper's drum (R = 15) on the default 60² has Δx = 0.5 d = c/2.\n\n")
+    runs[-1]["label"] += " (ref)"
+    md += error_table(runs, "grid", ("Δx/c", lambda r: fmt(L / r["sets"]["grid.nx"] / r["sets"]["kernel.width"], 2)))
+    md += "\n\nSampling noise of each run (for comparison; the grid error above is not noise):\n\n"
+    md += noise_table(runs, "grid") + "\n\n"
+    md += f"![time against error, grid]({fig})\n\n"
+    return md
+
+
+def width_text(widths, fig, p, L):
+    runs = widths["lucy"] + widths["gaussian"]
+    md = "### Kernel width and type\n\n"
+    dx = L / p["width_grid"]
+    md += (f"Grid {p['width_grid']}² (Δx = {dx:.3g} d), {every(p['sweep_stride']).lower()}; c = `kernel.width`, the "
+           "cut-off (Lucy: ψ ∝ (1 + 3r/c)(1 − r/c)³; Gaussian: s = c/3, truncated at c; docs/theory.md §1). "
+           f"Reference *ref* = {runs[0]['label']} for both kernels, so the column is the change from the "
+           "narrowest Lucy kernel: the smoothing a wider kernel adds, plus the noise it removes (compare the noise "
+           "table), not an error of the wider kernel alone.\n\n")
+    widths["lucy"][0]["label"] += " (ref)"
+    md += error_table(runs, "kernel") + "\n\n"
+    md += "Sampling noise of each run:\n\n" + noise_table(runs, "kernel") + "\n\n"
+    md += f"![time against error, kernel width and type]({fig})\n\n"
+    return md
+
+
+def defaults_text(strides, grids, widths, p, L, sim_seconds):
+    """The defaults and why, with the numbers of this run (wording follows the numbers)."""
+    ref_noise = strides[0]["noise"]
+    by_dt = {r["label"].split()[0]: r for r in strides}  # labels are the Δt_out values
+    g60 = next((r for r in grids if r["sets"]["grid.nx"] == 60), None)
+    lucy1 = next((r for r in widths["lucy"] if r["sets"]["kernel.width"] == 1.0), None)
+    gauss1 = next((r for r in widths["gaussian"] if r["sets"]["kernel.width"] == 1.0), None)
+    md = "### Defaults\n\n"
+    md += ("cgtool's defaults and pipeline/cg.toml are the same: stride 1 (every frame written, Δt_out = 0.01), "
+           "grid 60 × 60 over [−R, R]², Lucy, c = 1 (pipeline/cg.toml adds blocks = 10 for the fit's bootstrap). "
+           "What this run says about each:\n\n")
+    worst_stride = []
+    for r in strides[1:]:
+        ratio = max(r["err"][f"rms_{n}"] / max(r["noise"][f"rms_{n}"], 1e-300) for n in FIELDS)
+        worst_stride.append((r, ratio))
+    fine = []
+    for r, ratio in worst_stride:  # the run of strides, from the smallest, within the noise
+        if ratio > 1.0:
+            break
+        fine.append(r)
+    md += ("- **Stride.** The stride changes only which frames are averaged: its error is sampling noise, "
+           "and the cost is nearly proportional to the frames read. ")
+    if fine:
+        md += (f"Up to Δt_out = {fine[-1]['label'].split()[0]} every field's error is below the run's own "
+               "half-window noise. ")
+    if "0.1" in by_dt:
+        r = by_dt["0.1"]
+        md += (f"Δt_out = 0.1 costs {fmt(r['seconds'] / strides[0]['seconds'], 2)} of the full run's time with "
+               f"Φ_k rms error {fmt(r['err']['rms_Phi_k'], 2)} and Φ_g {fmt(r['err']['rms_Phi_g'], 2)} "
+               f"(half-window noise of the full run: Φ_k {fmt(ref_noise['rms_Phi_k'], 2)}, Φ_g "
+               f"{fmt(ref_noise['rms_Phi_g'], 2)}). ")
+    md += (f"The default stays 1: coarse-graining every frame took {fmt(strides[0]['seconds'], 3)} s against "
+           f"{fmt(sim_seconds, 3)} s to simulate this trajectory, and every frame lowers the noise of Φ_k, the "
+           "noisiest term; a larger stride is the cheap choice for exploring options.\n")
+    md += "- **Grid.** "
+    if g60:
+        e = g60["err"]
+        md += (f"On 60² here (Δx/c = {fmt(L / 60, 2)}) the grid error against "
+               f"{grids[-1]['label'].split()[0]} is φ {fmt(e['rms_phi'], 2)}, σ {fmt(e['rms_sigma'], 2)}, "
+               f"Φ_k {fmt(e['rms_Phi_k'], 2)}, Φ_g {fmt(e['rms_Phi_g'], 2)}. ")
+    coarse = next((r for r in grids if abs(L / r["sets"]["grid.nx"] - 0.5) < 0.11), None)
+    if coarse:
+        e = coarse["err"]
+        md += (f"The paper drum's default, 60² over R = 15, has Δx/c = 0.5, near {coarse['label'].split()[0]} here "
+               f"(Δx/c = {fmt(L / coarse['sets']['grid.nx'], 2)}): φ {fmt(e['rms_phi'], 2)}, σ {fmt(e['rms_sigma'], 2)}, "
+               f"Φ_k {fmt(e['rms_Phi_k'], 2)}, Φ_g {fmt(e['rms_Phi_g'], 2)}, ⟨Φ_k⟩ {fmt(e['mean_Phi_k'], 2)}, "
+               f"⟨Φ_g⟩ {fmt(e['mean_Phi_g'], 2)}. ")
+    md += ("Φ_k holds a finite difference of σ_n^k on the grid and is the most grid-sensitive term; the default "
+           "grid is the paper's (design.md §5) and is kept for comparability, with the table above as the "
+           "measure of what it costs in accuracy.\n")
+    if lucy1 and gauss1:
+        md += (f"- **Kernel.** At c = 1 the Gaussian took {fmt(gauss1['seconds'] / lucy1['seconds'], 2)}× "
+               "the Lucy kernel's time (its contact-stress line integral is an error function and not vectorised); "
+               f"the two differ from the c = 0.5 reference by φ {fmt(lucy1['err']['rms_phi'], 2)} (Lucy) and "
+               f"{fmt(gauss1['err']['rms_phi'], 2)} (Gaussian). Lucy c = 1 is the paper's (MercuryCG's setWidth(1), "
+               "design.md §5) and stays the default; the width sweep shows the smoothing a wider kernel trades "
+               "against the noise of a narrower one.\n")
+    return md + "\n"
