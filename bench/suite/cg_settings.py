@@ -107,15 +107,15 @@ def plot(ctx, name, groups, title):
             if r["err"]["rms_phi"] > 0:
                 axes[0].annotate(r["label"], (r["seconds"], r["err"]["rms_phi"]), fontsize=7,
                                  xytext=(3, 3), textcoords="offset points")
-    axes[0].set_ylabel("relative RMS error over the flowing layer")
-    axes[1].set_ylabel("error of the flowing-layer mean / layer RMS; S: absolute")
+    axes[0].set_ylabel("relative RMS error, flowing layer")
+    axes[1].set_ylabel("mean error / layer RMS (S: absolute)")
     for ax in axes:
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("wall time of tumbler-cg, 1 thread (s)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle(title)
+    fig.suptitle(title, y=1.02)
     path = ctx.figure(fig, name)
     plt.close(fig)
     return path

@@ -85,7 +85,7 @@ def run(ctx):
     check_rows = same_simulation(runs["single"]["traj"], runs["double"]["traj"])
     for prec in ("double", "single"):
         out = ctx.scratch(prec)
-        seconds, summary = cgfields.run_cg(ctx, runs[prec]["traj"], out, {})
+        seconds, summary = cgfields.run_cg(ctx, runs[prec]["traj"], out, {"blocks": 2})
         runs[prec].update(cg_seconds=seconds, summary=summary, q=cgfields.load(out), raw=load_fields(out))
         ctx.progress(f"coarse-grained the {prec} file in {seconds:.1f} s")
     return Section(describe(runs, check_rows, output))
@@ -112,6 +112,30 @@ def describe(runs, check_rows, output):
            "(Frobenius norm for vectors and tensors).\n\n")
     md += md_table(["field", "max", "rms"], field_rows(s["raw"], d["raw"])) + "\n\n"
     md += scalars(d, s)
+    md += against_noise(d, s)
+    return md
+
+
+def against_noise(d, s):
+    """The precision error next to the sampling noise of the same run (cgtool section's norms)."""
+    err = cgfields.errors(s["q"], d["q"])
+    noise = cgfields.half_window_noise(d["q"])
+    rows = [[cgfields.LABEL[n], fmt(err[f"rms_{n}"], 2), fmt(noise[f"rms_{n}"], 2),
+             fmt(err[f"rms_{n}"] / noise[f"rms_{n}"], 2)] for n in cgfields.FIELDS]
+    worst = max(err[f"rms_{n}"] / noise[f"rms_{n}"] for n in cgfields.FIELDS)
+    md = ("\nIn the norms of the cgtool section (relative RMS over the flowing layer, spheres; noise from the "
+          "double run's two half windows):\n\n")
+    md += md_table(["field", "single − double", "sampling noise", "ratio"], rows) + "\n\n"
+    md += (f"**What it means.** Storing floats changes the fields by at most {fmt(worst, 2)} of their sampling "
+           f"noise here, and the file shrinks to {fmt(s['bytes'] / d['bytes'], 3)} of its size (a paper run: "
+           f"13.8 GB with doubles, docs/performance.md, would take about {fmt(13.8 * s['bytes'] / d['bytes'], 2)} GB). ")
+    if worst < 1e-2:
+        md += ("For a trajectory that is only coarse-grained the data allow `output.precision = \"single\"`. The "
+               "default stays `\"double\"`: the file is also the record of the run (positions to compare "
+               "runs bit for bit, contact forces for other analyses), and reading is a small part of the "
+               "CG's time (docs/performance.md), so single precision saves disk, not time.\n")
+    else:
+        md += "That is not negligible against the noise: keep `output.precision = \"double\"` (the default).\n"
     return md
 
 
@@ -128,11 +152,5 @@ def scalars(d, s):
     flow_diff = int((s["raw"]["flowing"] != d["raw"]["flowing"]).sum())
     md = md_table(["quantity", "double", "single", "difference", "relative"], rows)
     md += (f"\n\nThe flowing layer differs at {flow_diff} of {d['raw']['flowing'].size} grid points "
-           f"({int(d['raw']['flowing'].sum())} flowing with doubles). ")
-    worst = max(float(r[4]) for r in rows if r[4] not in ("–", "nan"))
-    md += (f"The largest relative change of these results is {fmt(worst, 2)}; compare it with the sampling noise "
-           "and the discretisation errors of the cgtool section above. ")
-    md += ("For a paper run (13.8 GB with doubles) single precision saves the size ratio above, "
-           "at the field errors above; the default stays `double`, because the saving matters for storage only "
-           "and the bench-cg reading time is a small part of the CG's (docs/performance.md).\n")
+           f"({int(d['raw']['flowing'].sum())} flowing with doubles).\n")
     return md
