@@ -188,7 +188,9 @@ def describe_input(p, info, q, L):
         "spheroids' φ, Φ_k, Φ_g are fixed by the spheres': Σ_ν φ^ν = 1, Σ_ν Φ^ν = 0 at every point):\n"
         "- *rms*: the relative RMS difference over the reference's flowing layer, "
         "√(Σ|a − a_ref|² / Σ|a_ref|²) (Frobenius norm for σ = σ^c + σ^k, the bulk contact + kinetic stress); "
-        "a coarser grid is interpolated bilinearly onto the reference grid (`bench/suite/metrics.py`);\n"
+        "where the grids differ, the finer reference is interpolated bilinearly onto the coarser run's points "
+        "(`bench/suite/metrics.py`), so the error is that of the values the run writes at its own points, where "
+        "the fit evaluates its residuals;\n"
         "- ⟨Φ_k⟩, ⟨Φ_g⟩: error of the flowing-layer mean (each run's own layer, as in cg-summary.json), divided by "
         "the reference's RMS over its layer (⟨Φ_k⟩ is often near 0, so a plain relative error would blow up);\n"
         "- S: absolute difference of the mean of S over the half rotations.\n\n"
@@ -246,61 +248,139 @@ def width_text(widths, fig, p, L):
     return md
 
 
-def defaults_text(strides, grids, widths, p, L, sim_seconds):
-    """The defaults and why, with the numbers of this run (wording follows the numbers)."""
-    ref_noise = strides[0]["noise"]
-    by_dt = {r["label"].split()[0]: r for r in strides}  # labels are the Δt_out values
-    g60 = next((r for r in grids if r["sets"]["grid.nx"] == 60), None)
-    lucy1 = next((r for r in widths["lucy"] if r["sets"]["kernel.width"] == 1.0), None)
-    gauss1 = next((r for r in widths["gaussian"] if r["sets"]["kernel.width"] == 1.0), None)
-    md = "### Defaults\n\n"
-    md += ("cgtool's defaults and pipeline/cg.toml are the same: stride 1 (every frame written, Δt_out = 0.01), "
-           "grid 60 × 60 over [−R, R]², Lucy, c = 1 (pipeline/cg.toml adds blocks = 10 for the fit's bootstrap). "
-           "What this run says about each:\n\n")
-    worst_stride = []
-    for r in strides[1:]:
-        ratio = max(r["err"][f"rms_{n}"] / max(r["noise"][f"rms_{n}"], 1e-300) for n in FIELDS)
-        worst_stride.append((r, ratio))
-    fine = []
-    for r, ratio in worst_stride:  # the run of strides, from the smallest, within the noise
-        if ratio > 1.0:
+def growth(r, ref):
+    """How much the run's error, added in quadrature to the reference's half-window noise, raises
+    the uncertainty of its worst field: max_n √(noise² + err²)/noise − 1."""
+    return max(np.hypot(ref["noise"][f"rms_{n}"], r["err"][f"rms_{n}"]) / ref["noise"][f"rms_{n}"] - 1
+               for n in FIELDS)
+
+
+def pct(x):
+    return f"{100 * x:.2g} %"
+
+
+def find(runs, key, value):
+    return next((r for r in runs if r["sets"][key] == value), None)
+
+
+def stride_defaults(strides, sim_seconds):
+    ref = strides[0]
+    by_dt = {r["label"].split()[0]: r for r in strides}  # labels start with the Δt_out value
+    within = [r for r in strides[1:] if growth(r, ref) <= 0.10]
+    last_ok = None
+    for r in strides[1:]:  # the run of strides, from the smallest, that stay within 10 %
+        if r not in within:
             break
-        fine.append(r)
-    md += ("- **Stride.** The stride changes only which frames are averaged: its error is sampling noise, "
-           "and the cost is nearly proportional to the frames read. ")
-    if fine:
-        md += (f"Up to Δt_out = {fine[-1]['label'].split()[0]} every field's error is below the run's own "
-               "half-window noise. ")
-    if "0.1" in by_dt:
-        r = by_dt["0.1"]
-        md += (f"Δt_out = 0.1 costs {fmt(r['seconds'] / strides[0]['seconds'], 2)} of the full run's time with "
-               f"Φ_k rms error {fmt(r['err']['rms_Phi_k'], 2)} and Φ_g {fmt(r['err']['rms_Phi_g'], 2)} "
-               f"(half-window noise of the full run: Φ_k {fmt(ref_noise['rms_Phi_k'], 2)}, Φ_g "
-               f"{fmt(ref_noise['rms_Phi_g'], 2)}). ")
-    md += (f"The default stays 1: coarse-graining every frame took {fmt(strides[0]['seconds'], 3)} s against "
-           f"{fmt(sim_seconds, 3)} s to simulate this trajectory, and every frame lowers the noise of Φ_k, the "
-           "noisiest term; a larger stride is the cheap choice for exploring options.\n")
-    md += "- **Grid.** "
+        last_ok = r
+    last = strides[-1]["err"]
+    order = sorted(FIELDS, key=lambda n: -last[f"rms_{n}"])
+    md = ("- **Stride (Δt_out).** Its error is sampling noise, from the frames left out. At the largest stride "
+          "it is, from the largest: " + ", ".join(f"{LABEL[n]} {fmt(last[f'rms_{n}'], 2)}" for n in order) + ". ")
+    if last["rms_Phi_g"] > 10 * last["rms_phi"]:
+        md += ("Φ_g = (φ − f^c) g_n changes far more than φ, so the frame-to-frame noise is in the contact-stress "
+               "fraction f^c. ")
+    md += "Added in quadrature to the window's own half-window noise, it raises the uncertainty of the worst field by "
+    md += ", ".join(f"{pct(growth(r, ref))} at Δt_out = {r['label'].split()[0]}" for r in strides[1:]) + "; "
+    if last_ok:
+        md += f"up to Δt_out = {last_ok['label'].split()[0]} the rise stays within 10 %. "
+    else:
+        md += "already the smallest stride above 1 raises it by more than 10 %. "
+    r01 = by_dt.get("0.1")
+    if r01:
+        per1, per01 = ref["seconds"] / ref["frames"], r01["seconds"] / r01["frames"]
+        md += (f"The time fell from {fmt(ref['seconds'], 3)} s to {fmt(r01['seconds'], 3)} s at Δt_out = 0.1, "
+               + ("not in proportion to the frames" if per01 > 1.3 * per1 else "about in proportion to the frames")
+               + f" ({fmt(1e3 * per1, 2)} ms per frame at stride 1, {fmt(1e3 * per01, 2)} at Δt_out = 0.1). ")
+    md += (f"**Default: every written frame (stride 1, Δt_out = 0.01), unchanged.** The CG of all frames took "
+           f"{fmt(ref['seconds'], 3)} s against {fmt(sim_seconds, 3)} s to simulate them, and every frame lowers the "
+           "noise of Φ_g and Φ_k")
+    if r01:
+        md += (f"; Δt_out = 0.1 ({fmt(ref['seconds'] / r01['seconds'], 2)}× faster, uncertainty "
+               f"+{pct(growth(r01, ref))}) is a cheap setting for exploring the other options")
+    return md + ".\n"
+
+
+def grid_defaults(grids, L):
+    ref = grids[-1]
+    g60 = find(grids, "grid.nx", 60)
+    md = "- **Grid.** "
     if g60:
         e = g60["err"]
-        md += (f"On 60² here (Δx/c = {fmt(L / 60, 2)}) the grid error against "
-               f"{grids[-1]['label'].split()[0]} is φ {fmt(e['rms_phi'], 2)}, σ {fmt(e['rms_sigma'], 2)}, "
-               f"Φ_k {fmt(e['rms_Phi_k'], 2)}, Φ_g {fmt(e['rms_Phi_g'], 2)}. ")
-    coarse = next((r for r in grids if abs(L / r["sets"]["grid.nx"] - 0.5) < 0.11), None)
-    if coarse:
-        e = coarse["err"]
-        md += (f"The paper drum's default, 60² over R = 15, has Δx/c = 0.5, near {coarse['label'].split()[0]} here "
-               f"(Δx/c = {fmt(L / coarse['sets']['grid.nx'], 2)}): φ {fmt(e['rms_phi'], 2)}, σ {fmt(e['rms_sigma'], 2)}, "
-               f"Φ_k {fmt(e['rms_Phi_k'], 2)}, Φ_g {fmt(e['rms_Phi_g'], 2)}, ⟨Φ_k⟩ {fmt(e['mean_Phi_k'], 2)}, "
-               f"⟨Φ_g⟩ {fmt(e['mean_Phi_g'], 2)}. ")
-    md += ("Φ_k holds a finite difference of σ_n^k on the grid and is the most grid-sensitive term; the default "
-           "grid is the paper's (design.md §5) and is kept for comparability, with the table above as the "
-           "measure of what it costs in accuracy.\n")
-    if lucy1 and gauss1:
-        md += (f"- **Kernel.** At c = 1 the Gaussian took {fmt(gauss1['seconds'] / lucy1['seconds'], 2)}× "
-               "the Lucy kernel's time (its contact-stress line integral is an error function and not vectorised); "
-               f"the two differ from the c = 0.5 reference by φ {fmt(lucy1['err']['rms_phi'], 2)} (Lucy) and "
-               f"{fmt(gauss1['err']['rms_phi'], 2)} (Gaussian). Lucy c = 1 is the paper's (MercuryCG's setWidth(1), "
-               "design.md §5) and stays the default; the width sweep shows the smoothing a wider kernel trades "
-               "against the noise of a narrower one.\n")
+        md += (f"On 60² here (Δx/c = {fmt(L / 60, 2)}) the grid error against {ref['label'].split()[0]} is "
+               f"φ {fmt(e['rms_phi'], 2)}, σ {fmt(e['rms_sigma'], 2)}, Φ_k {fmt(e['rms_Phi_k'], 2)}, "
+               f"Φ_g {fmt(e['rms_Phi_g'], 2)}; Φ_k, a finite difference of σ_n^k on the grid, is the most "
+               "grid-sensitive. ")
+    ratio = {r["label"].split()[0]: L / r["sets"]["grid.nx"] for r in grids}
+    near = sorted(grids[:-1], key=lambda r: abs(L / r["sets"]["grid.nx"] - 0.5))[:2]
+    if near:
+        md += ("The paper drum's default, 60² over [−15, 15]², has Δx/c = 0.5; here that lies near "
+               + " and ".join(f"{r['label'].split()[0]} (Δx/c = {fmt(ratio[r['label'].split()[0]], 2)}: Φ_k "
+                              f"{fmt(r['err']['rms_Phi_k'], 2)}, Φ_g {fmt(r['err']['rms_Phi_g'], 2)}, φ "
+                              f"{fmt(r['err']['rms_phi'], 2)})" for r in near)
+               + f", against a half-window noise of Φ_k {fmt(ref['noise']['rms_Phi_k'], 2)} and Φ_g "
+               f"{fmt(ref['noise']['rms_Phi_g'], 2)}. ")
+    good = [r for r in grids[:-1] if all(r["err"][f"rms_{n}"] <= 0.5 * r["noise"][f"rms_{n}"] for n in FIELDS)]
+    if good:
+        coarsest = min(good, key=lambda r: r["sets"]["grid.nx"])
+        dx_c = L / coarsest["sets"]["grid.nx"]
+        md += (f"The coarsest grid whose error stays below half the noise in every field is "
+               f"{coarsest['label'].split()[0]} (Δx/c = {fmt(dx_c, 2)}). ")
+        if dx_c < 0.5:
+            n_paper = int(np.ceil(30.0 / dx_c / 10.0) * 10)
+            md += (f"**The data say pipeline/cg.toml's grid should be finer for the paper drum**: Δx ≤ {fmt(dx_c, 2)} c "
+                   f"is about {n_paper}² over [−15, 15]², instead of 60² (Δx = c/2); the CG time here grew from "
+                   f"{fmt(g60['seconds'] if g60 else float('nan'), 3)} s at 60² to {fmt(ref['seconds'], 3)} s at "
+                   f"{ref['label'].split()[0]}. The default is left as it is (60², the paper's, design.md §5) for "
+                   "comparison with the paper; a paper-size check of this Δx/c rule is still to be made.\n")
+        else:
+            md += "**Default 60² (the paper's, design.md §5): unchanged**, it is fine enough by this measure.\n"
+    else:
+        md += ("No grid coarser than the reference keeps every field's error below half its noise. "
+               "**Default 60² (the paper's): unchanged**, but finer grids are worth their cost.\n")
+    return md
+
+
+def kernel_defaults(widths):
+    lucy, gauss = widths["lucy"], widths["gaussian"]
+    l05, g05 = lucy[0], gauss[0]
+    l1, g1 = find(lucy, "kernel.width", 1.0), find(gauss, "kernel.width", 1.0)
+    md = "- **Kernel.** "
+    if g05["sets"]["kernel.width"] == l05["sets"]["kernel.width"]:
+        e = g05["err"]
+        below = all(e[f"rms_{n}"] < l05["noise"][f"rms_{n}"] for n in FIELDS)
+        md += (f"At the same cut-off the Gaussian (s = c/3) and Lucy kernels differ by less than the noise in every "
+               f"field" if below else "At the same cut-off the Gaussian (s = c/3) and Lucy kernels differ by more "
+               "than the noise in some field")
+        md += (f" (c = {l05['sets']['kernel.width']:g}: φ {fmt(e['rms_phi'], 2)}, Φ_k {fmt(e['rms_Phi_k'], 2)}, "
+               f"Φ_g {fmt(e['rms_Phi_g'], 2)} apart; noise of Φ_k {fmt(l05['noise']['rms_Phi_k'], 2)}, "
+               f"Φ_g {fmt(l05['noise']['rms_Phi_g'], 2)})")
+    if l1 and g1:
+        md += (f", and the Gaussian took {fmt(g1['seconds'] / l1['seconds'], 2)}× the time at c = 1 (its contact "
+               "line integral is not vectorised, docs/performance.md). **Default Lucy: unchanged.** ")
+    widths_text = ", ".join(f"{r['sets']['kernel.width']:g}" for r in lucy)
+    lowers = lucy[-1]["noise"]["rms_Phi_k"] < lucy[0]["noise"]["rms_Phi_k"]
+    md += ("The width is a choice of resolution rather than a setting that converges: a wider kernel "
+           + ("lowers" if lowers else "does not lower") + " the noise (Φ_k: " + ", ".join(f"{fmt(r['noise']['rms_Phi_k'], 2)} at c = {r['sets']['kernel.width']:g}"
+                                      for r in lucy)
+           + ") and smooths the fields, which changes the results themselves: S = "
+           + ", ".join(f"{fmt(r['q']['S_mean'], 2)}" for r in lucy)
+           + f" for c = {widths_text} "
+           f"(sem over the half rotations {fmt(l05['noise']['S'], 2)}), ⟨Φ_g⟩ = "
+           + ", ".join(f"{fmt(r['means']['Phi_g'], 2)}" for r in lucy) + ". ")
+    if np.sign(lucy[0]["means"]["Phi_g"]) != np.sign(lucy[-1]["means"]["Phi_g"]):
+        md += "⟨Φ_g⟩ even changes sign over this range. "
+    md += ("**Default c = 1 (MercuryCG's setWidth(1), the paper's): unchanged**; results at different widths "
+           "are not comparable, S least of all.\n")
+    return md
+
+
+def defaults_text(strides, grids, widths, p, L, sim_seconds):
+    """The defaults and why, with the numbers of this run (the wording follows the numbers)."""
+    md = "### Defaults\n\n"
+    md += ("cgtool's defaults and pipeline/cg.toml agree: stride 1 (every written frame, Δt_out = 0.01), grid "
+           "60 × 60 over [−R, R]², Lucy, c = 1 (pipeline/cg.toml adds blocks = 10 for the fit's bootstrap). "
+           "What this run says about each:\n\n")
+    md += stride_defaults(strides, sim_seconds)
+    md += grid_defaults(grids, L)
+    md += kernel_defaults(widths)
     return md + "\n"

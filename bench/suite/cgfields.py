@@ -85,21 +85,30 @@ def layer_rms(q):
     return {n: float(np.sqrt(metrics.masked_mean(v * v, m))) for n, v in vals.items()}
 
 
-def on_grid(q, name, ref):
-    """Field `name` of run q on the reference's grid (bilinear where the grids differ)."""
-    same = len(q["x"]) == len(ref["x"]) and len(q["z"]) == len(ref["z"]) and \
-        np.allclose(q["x"], ref["x"]) and np.allclose(q["z"], ref["z"])
-    if same:
-        return q[name]
-    return metrics.bilinear(q[name], q["x"], q["z"], ref["x"], ref["z"])
+def same_grid(a, b):
+    return len(a["x"]) == len(b["x"]) and len(a["z"]) == len(b["z"]) and \
+        np.allclose(a["x"], b["x"]) and np.allclose(a["z"], b["z"])
+
+
+def ref_on_grid_of(q, ref):
+    """The reference's compared fields and flowing layer at the grid points of run q: the same
+    arrays when the grids agree, else bilinear from the (finer) reference grid, so that the error
+    is that of the values q itself has at its points (the fit's residuals live there)."""
+    if same_grid(q, ref):
+        return ref
+    moved = {n: metrics.bilinear(ref[n], ref["x"], ref["z"], q["x"], q["z"]) for n in FIELDS}
+    flowing = metrics.bilinear(ref["flowing"].astype(float), ref["x"], ref["z"], q["x"], q["z"])
+    moved["flowing"] = np.nan_to_num(flowing, nan=0.0) >= 0.5
+    return moved
 
 
 def errors(q, ref):
     """Errors of run q against the reference run: field RMS relative errors over the reference's
-    flowing layer (on the reference grid), errors of the flowing-layer means (each run's own
-    layer) relative to the reference's RMS over its layer, and the absolute error of the mean S."""
-    mask = ref["flowing"]
-    out = {f"rms_{n}": metrics.rel_rms(on_grid(q, n, ref), ref[n], mask) for n in FIELDS}
+    flowing layer at q's grid points (the reference interpolated there where the grids differ),
+    errors of the flowing-layer means (each run's own layer) relative to the reference's RMS over
+    its layer, and the absolute error of the mean S."""
+    r = ref_on_grid_of(q, ref)
+    out = {f"rms_{n}": metrics.rel_rms(q[n], r[n], r["flowing"]) for n in FIELDS}
     mq, mr = flowing_means(q), flowing_means(ref)
     scale = layer_rms(ref)
     out.update({f"mean_{n}": abs(mq[n] - mr[n]) / scale[n] for n in FIELDS})
