@@ -224,6 +224,13 @@ def grid_text(runs, fig, p, L):
     md += (f"{every(p['sweep_stride'])} (Δt_out = {p['sweep_stride'] * DT_FRAME:g}), Lucy c = 1, "
            f"n × n points over the {L:g} d square; reference *ref* = {runs[-1]['label']}. Δx/c is what transfers "
            "to another drum: the paper's drum (R = 15) on the default 60² has Δx = 0.5 d = c/2.\n\n")
+    exact = [r["label"] for r in runs[:-1] if r["err"]["rms_phi"] < 1e-12]
+    md += ("φ, σ and Φ_g are kernel sums evaluated at each grid point (docs/theory.md §2–3), so their value at a "
+           "point does not depend on the grid: their columns show only the error of interpolating the reference "
+           "onto the run's points"
+           + (f" (round-off at {', '.join(exact)}, whose points are points of the reference grid)" if exact else "")
+           + ". The grid enters through Φ_k (∇_n σ_n^k by finite differences on the grid, docs/theory.md §3), the "
+           "flowing layer (found column by column, §5) and the means and S (sums over the grid points).\n\n")
     runs[-1]["label"] += " (ref)"
     md += error_table(runs, "grid", ("Δx/c", lambda r: fmt(L / r["sets"]["grid.nx"] / r["sets"]["kernel.width"], 2)))
     md += "\n\nSampling noise of each run (for comparison; the grid error above is not noise):\n\n"
@@ -303,22 +310,21 @@ def stride_defaults(strides, sim_seconds):
 def grid_defaults(grids, L):
     ref = grids[-1]
     g60 = find(grids, "grid.nx", 60)
-    md = "- **Grid.** "
+    md = ("- **Grid.** The values of φ, σ and Φ_g at a point do not depend on the grid; Φ_k (a finite difference "
+          "of σ_n^k), the flowing layer, the means and S do. ")
     if g60:
         e = g60["err"]
-        md += (f"On 60² here (Δx/c = {fmt(L / 60, 2)}) the grid error against {ref['label'].split()[0]} is "
-               f"φ {fmt(e['rms_phi'], 2)}, σ {fmt(e['rms_sigma'], 2)}, Φ_k {fmt(e['rms_Phi_k'], 2)}, "
-               f"Φ_g {fmt(e['rms_Phi_g'], 2)}; Φ_k, a finite difference of σ_n^k on the grid, is the most "
-               "grid-sensitive. ")
+        md += (f"On 60² here (Δx/c = {fmt(L / 60, 2)}) the error against {ref['label'].split()[0]} is Φ_k "
+               f"{fmt(e['rms_Phi_k'], 2)}, ⟨Φ_k⟩ {fmt(e['mean_Phi_k'], 2)}, ⟨Φ_g⟩ {fmt(e['mean_Phi_g'], 2)}, S "
+               f"{fmt(e['S'], 2)}. ")
     ratio = {r["label"].split()[0]: L / r["sets"]["grid.nx"] for r in grids}
     near = sorted(grids[:-1], key=lambda r: abs(L / r["sets"]["grid.nx"] - 0.5))[:2]
     if near:
         md += ("The paper drum's default, 60² over [−15, 15]², has Δx/c = 0.5; here that lies near "
                + " and ".join(f"{r['label'].split()[0]} (Δx/c = {fmt(ratio[r['label'].split()[0]], 2)}: Φ_k "
-                              f"{fmt(r['err']['rms_Phi_k'], 2)}, Φ_g {fmt(r['err']['rms_Phi_g'], 2)}, φ "
-                              f"{fmt(r['err']['rms_phi'], 2)})" for r in near)
-               + f", against a half-window noise of Φ_k {fmt(ref['noise']['rms_Phi_k'], 2)} and Φ_g "
-               f"{fmt(ref['noise']['rms_Phi_g'], 2)}. ")
+                              f"{fmt(r['err']['rms_Phi_k'], 2)}, ⟨Φ_k⟩ {fmt(r['err']['mean_Phi_k'], 2)}, ⟨Φ_g⟩ "
+                              f"{fmt(r['err']['mean_Phi_g'], 2)})" for r in near)
+               + f", against a half-window noise of Φ_k {fmt(ref['noise']['rms_Phi_k'], 2)}. ")
     good = [r for r in grids[:-1] if all(r["err"][f"rms_{n}"] <= 0.5 * r["noise"][f"rms_{n}"] for n in FIELDS)]
     if good:
         coarsest = min(good, key=lambda r: r["sets"]["grid.nx"])
