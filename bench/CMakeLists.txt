@@ -1,6 +1,13 @@
 add_executable(bench-sim bench_sim.cpp)
 target_link_libraries(bench-sim PRIVATE tumbler_sim CLI11::CLI11)
 
+# The benchmark suite's simulator sections (issue 6): drums of any size from a cached fill, and
+# the time step's error in collisions and elastic gases.
+add_executable(bench-drum bench_drum.cpp)
+target_link_libraries(bench-drum PRIVATE tumbler_sim CLI11::CLI11 tomlplusplus::tomlplusplus)
+add_executable(bench-timestep bench_timestep.cpp)
+target_link_libraries(bench-timestep PRIVATE tumbler_sim CLI11::CLI11)
+
 find_package(benchmark REQUIRED)
 add_executable(bench-kernels bench_kernels.cpp)
 target_link_libraries(bench-kernels PRIVATE tumbler_sim benchmark::benchmark)
