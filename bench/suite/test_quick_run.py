@@ -2,7 +2,10 @@
 """Integration check of the benchmark suite: `run.py --quick --only <section>` for each section,
 into a temporary folder, must write a benchmarks.md whose tables parse, whose numbers are all
 finite, whose reference rows have zero error and other rows a non-zero one, and the figures it
-links. Registered with ctest (label integration); uses BUILD/bench-cache/suite-quick.
+links; for the simulator sections, that collision and sphere-gas errors fall when Δt falls (t_c/100
+against t_c/10), that list builds never grow with the skin while the contacts stay the same, and
+that the drums hold 2000 (R/15)² particles. Registered with ctest (label integration); uses
+BUILD/bench-cache/suite-quick.
 
     test_quick_run.py BUILD
 """
@@ -92,6 +95,60 @@ class QuickRun(unittest.TestCase):
             self.assertLess(float(r[2]), 1e-2, r)
         sizes = [(h, r) for h, r in found if "size (MB)" in h][0][1]
         self.assertLess(float(sizes[1][1]), float(sizes[0][1]))
+
+    # --- the simulator sections -------------------------------------------------------------
+    def test_sim_timestep(self):
+        text, found = self.run_section("sim_timestep")
+        collisions = [(h, r) for h, r in found if h[0] == "Δt" and "sphere–sphere" in h]
+        self.assertEqual(len(collisions), 1)  # quick: e = 0.1 only
+        header, rows = collisions[0]
+        by_dt = {r[0]: r for r in rows}
+        self.assertIn("t_c/10", by_dt)
+        self.assertIn("t_c/100", by_dt)
+        for col in range(1, len(header)):  # each cell: error in t_c / error in e
+            coarse = [float(x) for x in by_dt["t_c/10"][col].split("/")]
+            fine = [float(x) for x in by_dt["t_c/100"][col].split("/")]
+            for c, f in zip(coarse, fine):  # a second-order integrator: errors fall with dt
+                self.assertGreater(c, 0, header[col])
+                self.assertLess(f, c / 10, header[col])
+        gases = [(h, r) for h, r in found if "gas: 90 spheres" in h][0]
+        g = {r[0]: r for r in gases[1]}
+        self.assertLess(float(g["t_c/100"][1]), float(g["t_c/10"][1]))  # sphere gas: O(dt²) drift
+        for r in gases[1]:
+            self.assertEqual(r[4], "0", r)  # no unconverged spheroid kernel solve
+        cost = [(h, r) for h, r in found if "cost (ms per t_c)" in h][0][1]
+        default = [r for r in cost if "(default)" in r[0]]
+        self.assertEqual(len(default), 1)
+        self.assertGreater(float(default[0][5]), 0)
+        self.assertIn("Which default this supports", text)
+
+    def test_sim_skin(self):
+        text, found = self.run_section("sim_skin")
+        rows = [(h, r) for h, r in found if "skin (d)" in h][0][1]
+        for ar in ("1", "2.5"):
+            mine = [r for r in rows if r[0] == ar]
+            self.assertGreaterEqual(len(mine), 3, ar)
+            skins = [float(r[1].split(" ")[0]) for r in mine]
+            self.assertEqual(skins, sorted(skins))
+            builds = [float(r[4]) for r in mine]
+            # a larger skin is rebuilt later along the same trajectory: never more builds
+            self.assertEqual(builds, sorted(builds, reverse=True), ar)
+            self.assertGreater(builds[0], builds[-1], ar)
+            contacts = [float(r[5]) for r in mine]  # the list holds every touching pair whatever the skin
+            self.assertLess(max(contacts) - min(contacts), 1e-3 * max(contacts), ar)
+            self.assertTrue(all(float(r[2]) > 0 for r in mine))
+        self.assertIn("Which default this supports", text)
+
+    def test_sim_scaling(self):
+        text, found = self.run_section("sim_scaling")
+        rows = [(h, r) for h, r in found if "µs/step per bulk particle" in h][0][1]
+        self.assertGreaterEqual(len(rows), 2)
+        for r in rows:
+            R, n = float(r[0]), int(r[1])
+            self.assertEqual(n, round(2000 * (R / 15) ** 2), r)  # the paper drum's fill, ∝ R²
+            self.assertAlmostEqual(float(r[5]), 1e3 * float(r[4]) / n, delta=0.02 * float(r[5]))
+            self.assertIn("settled at t =", r[-1])
+        self.assertIn("R = 60", text)
 
 
 if __name__ == "__main__":
