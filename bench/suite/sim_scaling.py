@@ -69,7 +69,7 @@ def run(ctx):
             state = (f"settled at t = {fmt(f['settle_end_time'])} (KE {fmt(f['settle_end_ke_mgd'], 2)} m g d"
                      + (", settle time cap reached" if f["settle_hit_max"] else "") + f"), then rotated {fmt(f['warmup'])}")
             rows.append([f"{R:g}", str(r["n_bulk"]), str(r["n_wall"]), str(th), fmt(r["ms_per_step"]),
-                         fmt(1e3 * r["ms_per_step"] / r["n_bulk"]), fmt(r["contacts"], 4),
+                         fmt(1e3 * r["ms_per_step"] / r["n_bulk"]), f"{r['contacts']:.0f}",
                          fmt(1000.0 * r["neighbour_list_builds"] / r["steps"]), str(r["steps"]),
                          fmt(f["fill_seconds"]), state])
     md.append(md_table(["R", "bulk", "wall", "threads", "ms/step", "µs/step per bulk particle", "contacts per step",
@@ -80,8 +80,8 @@ def run(ctx):
                      f"{'the load could not be read' if busy is None else f'{busy:.2f} cores were busy'} at the start "
                      "of the section (another job holds a core), so a 2-thread figure would measure the sharing, not "
                      "the program. docs/performance.md has 2-thread figures of the paper drum from a quiet period."))
-    md.append("\nR = 60 (32 000 bulk particles, about 4× the R = 30 drum per step and a longer fill) is beyond this "
-              "run's budget and not measured.")
+    md.append(f"\nR = 60 ({sim_drums.paper_fill_count(60.0)} bulk particles at this fill) is beyond this run's "
+              "budget (its fill alone would take far longer than the largest drum's above) and is not measured.")
 
     fig, ax = plt.subplots(figsize=(6, 4.2))
     for th in thread_counts:
@@ -103,9 +103,14 @@ def run(ctx):
     plt.close(fig)
     md.append(f"\n![cost against size]({fig_path})\n")
     per = [1e3 * results[(R, 1)]["ms_per_step"] / results[(R, 1)]["n_bulk"] for R in p["radii"]]
+    small, large = results[(p["radii"][0], 1)], results[(p["radii"][-1], 1)]
+    cpp = [r["contacts"] / r["n_bulk"] for r in (small, large)]
+    lpp = [1000.0 * r["neighbour_list_builds"] / r["steps"] for r in (small, large)]
     md.append(f"\nPer bulk particle the step costs {fmt(min(per))}–{fmt(max(per))} µs on one thread over "
-              f"{results[(p['radii'][0], 1)]['n_bulk']}–{results[(p['radii'][-1], 1)]['n_bulk']} particles: "
+              f"{small['n_bulk']}–{large['n_bulk']} particles: "
               + ("linear in n within 25 %" if max(per) / min(per) < 1.25 else
-                 f"not linear in n (a factor {fmt(max(per) / min(per), 2)} between sizes)")
-              + ".\n")
+                 f"a factor {fmt(max(per) / min(per), 2)} between the sizes")
+              + f". From the smallest drum to the largest the contacts per particle go from {fmt(cpp[0])} to "
+              f"{fmt(cpp[1])} and the list builds per 1000 steps from {fmt(lpp[0])} to {fmt(lpp[1])} (a rebuild is "
+              "due as soon as any one particle has moved skin/2, so the fastest grain of the flowing layer sets it).\n")
     return Section(markdown="\n".join(md) + "\n", figures=[fig_path])

@@ -123,6 +123,9 @@ def run(ctx):
 
     fig_path = plot(ctx, p, coll, gas, cols, ms_per_tc, ok)
     md.append(f"\n![error against cost]({fig_path})\n")
+    if len(ok) < len(fractions):
+        md.append("A time step at which the drum stopped has no cost and is left out of the plot (its errors are in "
+                  "the tables).\n")
     md.append(verdict(p, coll, gas, cols, ms_per_tc, ok, cost))
     return Section(markdown="\n".join(md) + "\n", figures=[fig_path])
 
