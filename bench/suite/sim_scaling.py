@@ -78,7 +78,7 @@ def run(ctx):
         md.append("\nTwo threads were not timed: "
                   + ("quick inputs." if ctx.quick else
                      f"{'the load could not be read' if busy is None else f'{busy:.2f} cores were busy'} at the start "
-                     "of the section (another job holds a core), so a 2-thread figure would measure the sharing, not "
+                     "of the section (other jobs hold the cores), so a 2-thread figure would measure the sharing, not "
                      "the program. docs/performance.md has 2-thread figures of the paper drum from a quiet period."))
     md.append(f"\nR = 60 ({sim_drums.paper_fill_count(60.0)} bulk particles at this fill) is beyond this run's "
               "budget (its fill alone would take far longer than the largest drum's above) and is not measured.")
