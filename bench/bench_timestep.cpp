@@ -20,6 +20,7 @@
 #include "integrator.hpp"
 #include "neighbor.hpp"
 #include "pair_kernels.hpp"
+#include "sim_fixtures.hpp"
 #include "simulation.hpp"
 
 #include <CLI/CLI.hpp>
@@ -36,59 +37,16 @@ namespace {
 using Quat = Eigen::Quaterniond;
 constexpr double kTc = 0.05;  // the paper's collision time
 
-// Linear spring-dashpot law with restitution e and duration tc at reduced mass m_eff (textbook
-// inversion: k = m_eff (π² + ln²e) / tc², γ = −2 m_eff ln e / tc).
-ContactLaw law_for(double e, double tc, double m_eff, double mu) {
-  const double le = std::log(e);
-  ContactLaw l;
-  l.kn = m_eff * (std::numbers::pi * std::numbers::pi + le * le) / (tc * tc);
-  l.gamma_n = -2.0 * m_eff * le / tc;
-  l.kt = 2.0 / 7.0 * l.kn;
-  l.gamma_t = 2.0 / 7.0 * l.gamma_n;
-  l.mu = mu;
-  return l;
-}
+// The species and law builders are the physics tests' (tests/simulator/sim_fixtures.hpp).
+using testing::law_from;
 
-Species make_sphere(const std::string& name, double r, double mass) {
-  Species s;
-  s.name = name;
-  s.radius = r;
-  s.semi_axes = Vec3::Constant(r);
-  s.mass = mass;
-  s.density = mass / (4.0 / 3.0 * std::numbers::pi * r * r * r);
-  s.inertia = 0.4 * mass * r * r;
-  return s;
-}
-
-// Volume of a sphere of radius r, symmetry axis body x: a = r AR^(2/3), b = c = r AR^(-1/3);
-// principal moments (2/5) m b², (1/5) m (a² + b²) twice.
-Species make_spheroid(const std::string& name, double ar, double r, double mass) {
-  Species s;
-  s.name = name;
-  s.shape = Shape::Spheroid;
-  const double a = r * std::cbrt(ar * ar), b = r / std::cbrt(ar);
-  s.semi_axes = Vec3(a, b, b);
-  s.radius = std::max(a, b);
-  s.mass = mass;
-  s.density = mass / (4.0 / 3.0 * std::numbers::pi * a * b * b);
-  s.inertia_body = Vec3(0.4 * mass * b * b, 0.2 * mass * (a * a + b * b), 0.2 * mass * (a * a + b * b));
-  return s;
-}
-
+// A box without gravity: [-half_width, half_width]^3 open, or [0, 2 half_width]^3 periodic.
 Model make_model(std::vector<Species> species, const ContactLaw& law, double dt, double half_width,
                  bool periodic, double run_time) {
-  Model m;
-  m.species = std::move(species);
-  m.laws.assign(m.species.size() * m.species.size(), law);
-  m.domain.lo = periodic ? Vec3::Zero() : Vec3::Constant(-half_width);
-  m.domain.hi = periodic ? Vec3::Constant(2 * half_width) : Vec3::Constant(half_width);
-  m.domain.periodic = {periodic, periodic, periodic};
-  m.gravity = Vec3::Zero();
-  m.dt = dt;
-  m.schedule.run_time = run_time;
-  m.output.end = run_time;
-  m.scene_kind = "box";
-  return m;
+  const Vec3 lo = periodic ? Vec3::Zero() : Vec3::Constant(-half_width);
+  const Vec3 hi = periodic ? Vec3::Constant(2 * half_width) : Vec3::Constant(half_width);
+  return testing::box_model(std::move(species), law, dt, lo, hi, {periodic, periodic, periodic}, Vec3::Zero(),
+                            run_time);
 }
 
 // ---- head-on collisions -------------------------------------------------------------------
@@ -144,7 +102,7 @@ Measured collide(const Model& m, const Orientation& o, double phase) {
 
 nlohmann::json collision_errors(double e, double K, const std::string& pair, double ar,
                                 const std::vector<Orientation>& cases, const std::vector<Species>& species) {
-  const ContactLaw law = law_for(e, kTc, 0.5, 0.5);
+  const ContactLaw law = law_from(e, kTc, 0.5, 0.5);
   const Model m = make_model(species, law, kTc / K, 8.0, false, 100.0);
   // Both bodies free with mass 1: m_eff = 1/2, for which the law gives e and t_c exactly.
   double err_t = 0, err_e = 0;
@@ -163,12 +121,12 @@ nlohmann::json collision_errors(double e, double K, const std::string& pair, dou
 
 void collisions(double e, double K, const std::vector<double>& ars) {
   {
-    const std::vector<Species> sp{make_sphere("a", 0.5, 1.0), make_sphere("b", 0.5, 1.0)};
+    const std::vector<Species> sp{testing::sphere("a", 0.5, 1.0), testing::sphere("b", 0.5, 1.0)};
     const Quat I = Quat::Identity();
     std::printf("%s\n", collision_errors(e, K, "sphere-sphere", 1.0, {{"centre", 0, 1, I, I, 0.5, 0.5}}, sp).dump().c_str());
   }
   for (double ar : ars) {
-    const Species sph = make_sphere("s", 0.5, 1.0), spd = make_spheroid("p", ar, 0.5, 1.0);
+    const Species sph = testing::sphere("s", 0.5, 1.0), spd = testing::spheroid("p", ar, 0.5, 1.0);
     const double a = spd.semi_axes.x(), b = spd.semi_axes.y();
     const Quat I = Quat::Identity(), Y = kAxisAlongY;
     // Symmetry axis along x: the tip (a) faces the partner; along y: the side (b) does.
@@ -192,7 +150,7 @@ void collisions(double e, double K, const std::vector<double>& ars) {
 // The time step's part of it falls with Δt; the contact definition's part (the force at the
 // midway point is not the gradient of 1/2 k_n δ² for non-spheres) does not.
 nlohmann::json oblique(double K) {
-  const Model m = make_model({make_spheroid("p", 2.5, 0.5, 1.0)}, law_for(1.0, kTc, 0.5, 0.0), kTc / K, 8.0, false, 100.0);
+  const Model m = make_model({testing::spheroid("p", 2.5, 0.5, 1.0)}, law_from(1.0, kTc, 0.5, 0.0), kTc / K, 8.0, false, 100.0);
   double worst = 0;
   for (int c = 0; c < 6; ++c) {
     State s;
@@ -239,10 +197,10 @@ double total_energy(const Model& m, const State& s) {
 nlohmann::json gas(bool spheroids, double K, double duration) {
   std::vector<Species> sp;
   if (spheroids)
-    sp = {make_spheroid("prolate", 2.0, 0.5, 1.0), make_spheroid("oblate", 0.5, 0.5, 1.0), make_sphere("ball", 0.5, 1.0)};
+    sp = {testing::spheroid("prolate", 2.0, 0.5, 1.0), testing::spheroid("oblate", 0.5, 0.5, 1.0), testing::sphere("ball", 0.5, 1.0)};
   else
-    sp = {make_sphere("ball", 0.5, 1.0)};
-  Model m = make_model(sp, law_for(1.0, kTc, 0.5, 0.0), kTc / K, 3.5, true, duration);
+    sp = {testing::sphere("ball", 0.5, 1.0)};
+  Model m = make_model(sp, law_from(1.0, kTc, 0.5, 0.0), kTc / K, 3.5, true, duration);
   m.schedule.insert_count = spheroids ? std::vector<int>{30, 30, 30} : std::vector<int>{90};
   m.schedule.insert_speed = 1.0;
   m.seed = 5;
