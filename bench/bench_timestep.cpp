@@ -60,43 +60,11 @@ struct Orientation {
   double extent0, extent1;  // along the line of centres (x)
 };
 
-struct Measured {
-  double duration, restitution;
-};
-
-// Body 0 at +1, body 1 at −0.3 along x; the touch falls `phase` of a step after a whole number
-// of steps. Duration from the free-flight extrapolations of first touch and separation.
-Measured collide(const Model& m, const Orientation& o, double phase) {
-  const double v0 = 1.0, v1 = 0.3, D = o.extent0 + o.extent1;
-  const double gap0 = (3.0 + phase) * m.dt * (v0 + v1);
-  State s;
-  s.resize(2);
-  s.species = {o.s0, o.s1};
-  s.x[0] = s.x_ref[0] = Vec3(-0.5 * (D + gap0), 0, 0);
-  s.x[1] = s.x_ref[1] = Vec3(0.5 * (D + gap0), 0, 0);
-  s.v[0] = Vec3(v0, 0, 0);
-  s.v[1] = Vec3(-v1, 0, 0);
-  s.w[0] = s.w[1] = Vec3::Zero();
-  s.q[0] = o.q0;
-  s.q[1] = o.q1;
-  s.n_bulk = 2;
-  s.stage = Stage::Insert;
-  Simulation sim(m, s);
-  sim.advance_stage();
-  auto gap = [&] { return (sim.state().x[1] - sim.state().x[0]).norm() - D; };
-  auto rel = [&] { return sim.state().v[0].x() - sim.state().v[1].x(); };
-  const double u_in = rel(), t_touch = gap0 / u_in;
-  bool touched = false;
-  for (int k = 0; k < 1000000; ++k) {
-    sim.step();
-    if (gap() < 0) touched = true;
-    if (touched && gap() > 0) {
-      sim.step();  // one more free-flight step: the velocities are final
-      const double u_out = rel();
-      const double t_sep = sim.state().time - gap() / (-u_out);
-      return {t_sep - t_touch, -u_out / u_in};
-    }
-  }
+// Body 0 at +1, body 1 at -0.3 along x, through the physics tests' driver (sim_fixtures.hpp).
+testing::HeadOnCollision collide(const Model& m, const Orientation& o, double phase) {
+  const testing::HeadOnCollision c =
+      testing::head_on_collision(m, o.s0, o.s1, o.q0, o.q1, o.extent0 + o.extent1, 1.0, 0.3, phase);
+  if (c.ended) return c;
   throw std::runtime_error(std::string("collision ") + o.name + " did not end");
 }
 
@@ -109,7 +77,7 @@ nlohmann::json collision_errors(double e, double K, const std::string& pair, dou
   std::string worst_t, worst_e;
   for (const Orientation& o : cases)
     for (double phase : {0.0, 0.13, 0.37, 0.5, 0.71, 0.93}) {
-      const Measured c = collide(m, o, phase);
+      const testing::HeadOnCollision c = collide(m, o, phase);
       const double et = std::abs(c.duration / kTc - 1), ee = std::abs(c.restitution / e - 1);
       if (et > err_t) err_t = et, worst_t = o.name;
       if (ee > err_e) err_e = ee, worst_e = o.name;

@@ -6,6 +6,7 @@
 #include "simulation.hpp"
 #include "state.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -89,6 +90,46 @@ inline State make_state(const Model& m, const std::vector<P>& ps) {
   }
   s.n_bulk = nb;
   return s;
+}
+
+// A head-on collision along x: body 0 (species s0, orientation q0) moves at +v0 towards body 1
+// (s1, q1) at -v1, or fixed if its species is; D is the centre distance at first touch (the sum of
+// the extents along x, the bodies' axes aligned with the world's). The touch falls `phase` of a
+// step after a whole number of steps. Duration from the free-flight extrapolations of first touch
+// and separation; restitution -(relative normal speed after)/(before); spin the largest |w| after.
+struct HeadOnCollision {
+  bool ended = false;  // false: still in contact after 10^6 steps
+  double duration = 0.0, restitution = 0.0, spin = 0.0;
+};
+inline HeadOnCollision head_on_collision(const Model& m, int s0, int s1, const Eigen::Quaterniond& q0,
+                                         const Eigen::Quaterniond& q1, double D, double v0, double v1,
+                                         double phase) {
+  const bool fixed = m.species[s1].fixed;
+  const double gap0 = (3.0 + phase) * m.dt * (v0 + v1);
+  State s = make_state(m, {{s0, Vec3(-0.5 * (D + gap0), 0, 0), Vec3(v0, 0, 0), Vec3::Zero(), q0},
+                           {s1, Vec3(0.5 * (D + gap0), 0, 0), Vec3(-v1, 0, 0), Vec3::Zero(), q1}});
+  if (fixed) {  // a fixed partner stays put: the mover's whole gap on its side
+    s.x[0].x() = -D - gap0;
+    s.x[1] = s.x_ref[1] = Vec3::Zero();
+  }
+  s.stage = Stage::Insert;
+  Simulation sim(m, s);
+  sim.advance_stage();
+  auto gap = [&] { return (sim.state().x[1] - sim.state().x[0]).norm() - D; };
+  auto rel = [&] { return sim.state().v[0].x() - sim.state().v[1].x(); };
+  const double u_in = rel(), t_touch = gap0 / u_in;
+  bool touched = false;
+  for (int k = 0; k < 1000000; ++k) {
+    sim.step();
+    if (gap() < 0) touched = true;
+    if (touched && gap() > 0) {
+      sim.step();  // one more free-flight step: the velocities are final
+      const double u_out = rel();
+      const double t_sep = sim.state().time - gap() / (-u_out);
+      return {true, t_sep - t_touch, -u_out / u_in, std::max(sim.state().w[0].norm(), sim.state().w[1].norm())};
+    }
+  }
+  return {};
 }
 
 }  // namespace tumbler::testing

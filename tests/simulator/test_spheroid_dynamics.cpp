@@ -23,42 +23,13 @@ const Quat kSymAxisAlongY(Eigen::AngleAxisd(std::numbers::pi / 2, Vec3::UnitZ())
 
 // ---- head-on collisions ------------------------------------------------------------------
 
-struct Collision {
-  double duration, restitution, spin;  // spin: largest |w| after (a central impact gives none)
-};
-
-// Body 0 moves at +v0 along x towards body 1 (at -v1, or fixed); D is the centre distance at first
-// touch (the sum of the extents along x, the bodies' axes being aligned with the world's). The
-// touch falls inside a step (phase), as in test_contact.cpp.
-Collision collide(const Model& m, int s0, int s1, const Quat& q0, const Quat& q1, double D, double v0,
-                  double v1, double phase) {
-  const bool fixed = m.species[s1].fixed;
-  const double gap0 = (3.0 + phase) * m.dt * (v0 + v1);
-  State s = make_state(m, {{s0, Vec3(-0.5 * (D + gap0), 0, 0), Vec3(v0, 0, 0), Vec3::Zero(), q0},
-                           {s1, Vec3(0.5 * (D + gap0), 0, 0), Vec3(-v1, 0, 0), Vec3::Zero(), q1}});
-  if (fixed) {
-    s.x[0].x() = -D - gap0;
-    s.x[1] = s.x_ref[1] = Vec3::Zero();
-  }
-  s.stage = Stage::Insert;
-  Simulation sim(m, s);
-  sim.advance_stage();
-  auto gap = [&] { return (sim.state().x[1] - sim.state().x[0]).norm() - D; };
-  auto rel = [&] { return sim.state().v[0].x() - sim.state().v[1].x(); };
-  const double u_in = rel(), t_touch = gap0 / u_in;
-  bool touched = false;
-  for (int k = 0; k < 100000; ++k) {
-    sim.step();
-    if (gap() < 0) touched = true;
-    if (touched && gap() > 0) {
-      sim.step();
-      const double u_out = rel();
-      const double t_sep = sim.state().time - gap() / (-u_out);
-      return {t_sep - t_touch, -u_out / u_in, std::max(sim.state().w[0].norm(), sim.state().w[1].norm())};
-    }
-  }
-  ADD_FAILURE() << "collision did not end";
-  return {};
+// Head-on collisions through the fixtures' driver (sim_fixtures.hpp), the touch inside a step
+// (phase), as in test_contact.cpp.
+HeadOnCollision collide(const Model& m, int s0, int s1, const Quat& q0, const Quat& q1, double D, double v0,
+                        double v1, double phase) {
+  const HeadOnCollision c = head_on_collision(m, s0, s1, q0, q1, D, v0, v1, phase);
+  EXPECT_TRUE(c.ended) << "collision did not end";
+  return c;
 }
 
 double analytic_tc(const ContactLaw& l, double m_eff) {
@@ -95,7 +66,7 @@ TEST(SpheroidCollision, HeadOnAlongPrincipalAxesMatchesAnalytic) {
       const double e_ref = std::exp(-law.gamma_n / (2 * m_eff) * tc_ref);
       double err_t = 0, err_e = 0, spin = 0;
       for (double phase : {0.0, 0.29, 0.5, 0.83}) {
-        const Collision col = collide(m, 0, c.s1, c.q0, c.q1, c.D, 1.0, fixed ? 0.0 : 0.3, phase);
+        const HeadOnCollision col = collide(m, 0, c.s1, c.q0, c.q1, c.D, 1.0, fixed ? 0.0 : 0.3, phase);
         err_t = std::max(err_t, std::abs(col.duration / tc_ref - 1));
         err_e = std::max(err_e, std::abs(col.restitution / e_ref - 1));
         spin = std::max(spin, col.spin);
