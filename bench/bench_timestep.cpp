@@ -149,18 +149,7 @@ nlohmann::json oblique(double K) {
 
 // ---- elastic gases ------------------------------------------------------------------------
 
-double total_energy(const Model& m, const State& s) {
-  double e = kinetic_energy(m, s);
-  for (int i = 0; i < s.n_bulk; ++i)
-    for (int j = i + 1; j < s.n(); ++j) {
-      const Species &si = m.species[s.species[i]], &sj = m.species[s.species[j]];
-      const Vec3 d = min_image(m.domain, s.x[i], s.x[j]);
-      if (d.norm() > si.radius + sj.radius) continue;
-      const double delta = pair_geometry(si, Pose{s.x[i], s.q[i]}, sj, Pose{s.x[i] + d, s.q[j]}).delta;
-      if (delta > 0) e += 0.5 * m.law(s.species[i], s.species[j]).kn * delta * delta;
-    }
-  return e;
-}
+using testing::total_energy;
 
 nlohmann::json gas(bool spheroids, double K, double duration) {
   std::vector<Species> sp;

@@ -1,7 +1,10 @@
 // Small hand-built models for the physics tests (independent of the scene parser).
 #pragma once
 
+#include "integrator.hpp"
 #include "model.hpp"
+#include "neighbor.hpp"
+#include "pair_kernels.hpp"
 #include "shape_inertia_fixture.hpp"
 #include "simulation.hpp"
 #include "state.hpp"
@@ -130,6 +133,21 @@ inline HeadOnCollision head_on_collision(const Model& m, int s0, int s1, const E
     }
   }
   return {};
+}
+
+// Kinetic energy plus the elastic energy 1/2 kn delta^2 of every overlapping pair (brute force
+// over all pairs and the exact kernels).
+inline double total_energy(const Model& m, const State& s) {
+  double e = kinetic_energy(m, s);
+  for (int i = 0; i < s.n_bulk; ++i)
+    for (int j = i + 1; j < s.n(); ++j) {
+      const Species &si = m.species[s.species[i]], &sj = m.species[s.species[j]];
+      const Vec3 d = min_image(m.domain, s.x[i], s.x[j]);
+      if (d.norm() > si.radius + sj.radius) continue;
+      const double delta = pair_geometry(si, Pose{s.x[i], s.q[i]}, sj, Pose{s.x[i] + d, s.q[j]}).delta;
+      if (delta > 0) e += 0.5 * m.law(s.species[i], s.species[j]).kn * delta * delta;
+    }
+  return e;
 }
 
 }  // namespace tumbler::testing

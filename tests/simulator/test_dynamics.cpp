@@ -39,18 +39,6 @@ TEST(Rolling, SlidingSphereEndsRollingAtFiveSevenths) {
 
 namespace {
 
-// Kinetic energy plus the elastic energy of every overlapping pair (brute force over all pairs).
-double total_energy(const Model& m, const State& s) {
-  double e = kinetic_energy(m, s);
-  for (int i = 0; i < s.n_bulk; ++i)
-    for (int j = i + 1; j < s.n(); ++j) {
-      const double r = m.species[s.species[i]].radius + m.species[s.species[j]].radius;
-      const double delta = r - min_image(m.domain, s.x[i], s.x[j]).norm();
-      if (delta > 0) e += 0.5 * m.law(s.species[i], s.species[j]).kn * delta * delta;
-    }
-  return e;
-}
-
 Vec3 momentum(const Model& m, const State& s) {
   Vec3 p = Vec3::Zero();
   for (int i = 0; i < s.n_bulk; ++i) p += m.species[s.species[i]].mass * s.v[i];

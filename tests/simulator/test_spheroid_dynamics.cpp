@@ -128,20 +128,6 @@ TEST(SpheroidRotation, TorqueFreePrecessionAndConservationOver1e5Steps) {
 
 namespace {
 
-// Kinetic energy plus the elastic energy 1/2 kn delta^2 of every overlapping pair (brute force
-// over all pairs and the exact kernels).
-double total_energy(const Model& m, const State& s) {
-  double e = kinetic_energy(m, s);
-  for (int i = 0; i < s.n_bulk; ++i)
-    for (int j = i + 1; j < s.n(); ++j) {
-      const Species &si = m.species[s.species[i]], &sj = m.species[s.species[j]];
-      const Vec3 d = min_image(m.domain, s.x[i], s.x[j]);
-      if (d.norm() > si.radius + sj.radius) continue;
-      const double delta = pair_geometry(si, Pose{s.x[i], s.q[i]}, sj, Pose{s.x[i] + d, s.q[j]}).delta;
-      if (delta > 0) e += 0.5 * m.law(s.species[i], s.species[j]).kn * delta * delta;
-    }
-  return e;
-}
 
 // An elastic (e = 1), frictionless periodic gas of 30 prolate (AR 2), 30 oblate (AR 0.5) and 30
 // spherical particles of equal volume, inserted at speed 1; dt = 0.001 whatever t_c.
