@@ -5,11 +5,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
 
 namespace tumbler {
 
 void PairForces::resize(std::size_t n) {
-  for (auto* a : {&f_open, &f_close, &b_i, &b_j}) a->resize(n);
+  for (auto* a : {&f_open, &f_close, &b_i, &b_j, &normal}) a->resize(n);
+  damp_n.resize(n);
+  damp_t.resize(n);
   state.resize(n);
 }
 
@@ -165,10 +168,23 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
           relative_velocity(g.n, state.v[i], state.w[i], bi, state.v[j], state.w[j], bj);
       const double ddelta = drift.vn * dt;
 
-      // The dashpots' relative velocity: v* from the particles' predictors, except its normal part,
-      // which comes from the pair's own implicit prediction (dashpot_normal_speed).
-      auto dashpot_velocity = [&](double elastic_n) {
-        RelativeVelocity rv = relative_velocity(g.n, pred.v[i], pred.w[i], bi, pred.v[j], pred.w[j], bj);
+      // The dashpots see the particles' guesses of v_{n+1} (predict()); kick() makes them implicit
+      // in v_{n+1} from there, with each particle's damping matrix (accumulate()), for which the
+      // pair gives its gammas, doubled between two free bodies (a majorant, kick()).
+      auto dashpot_velocity = [&] {
+        return relative_velocity(g.n, pred.v[i], pred.w[i], bi, pred.v[j], pred.w[j], bj);
+      };
+      auto set_damping = [&] {
+        const double kappa = j < state.n_bulk ? 2.0 : 1.0;
+        out.normal[k] = g.n;
+        out.damp_n[k] = kappa * law.gamma_n;
+        out.damp_t[k] = kappa * law.gamma_t;
+      };
+      // On the steps a contact closes or opens, only part of the kick is the contact's, and the
+      // normal dashpot sees the pair's own implicit prediction instead (dashpot_normal_speed, as
+      // a touching pair alone would be kicked), held fixed in the kick (no damping matrix).
+      auto changing_velocity = [&](double elastic_n) {
+        RelativeVelocity rv = dashpot_velocity();
         rv.vn = dashpot_normal_speed<T>(model, state, pr, law, g.n, bi, bj, drift.vn, elastic_n);
         return rv;
       };
@@ -180,12 +196,14 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         const double inside = pr.in_contact ? 1.0 : inside_fraction(g.delta, ddelta);
         project_spring(pr.xi, g.n);
         pr.xi += drift.vt * (dt * inside);
-        const ContactForce f = contact_force(law, g.delta, g.n, dashpot_velocity(-law.kn * g.delta), pr.xi);
+        const ContactForce f = contact_force(law, g.delta, g.n,
+                                             pr.in_contact ? dashpot_velocity() : changing_velocity(-law.kn * g.delta), pr.xi);
         out.f_open[k] = f.total();
         out.b_i[k] = bi;
         out.b_j[k] = bj;
         if (pr.in_contact) {
           out.state[k] = kTouching;
+          set_damping();
         } else {
           // Just closed: the force ran from 0 at the touch to f over the last `inside` of the step;
           // the trapezoid over that part, as the closing half of the step's kick (the elastic part
@@ -207,7 +225,7 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         // next with 0.
         Vec3 xi = pr.xi;
         project_spring(xi, g.n);
-        const ContactForce f_end = contact_force(law, 0.0, g.n, dashpot_velocity(0.0), xi);
+        const ContactForce f_end = contact_force(law, 0.0, g.n, changing_velocity(0.0), xi);
         const double frac = inside_fraction(g.delta, ddelta);
         const Vec3 fc = frac * (pr.f_prev + f_end.rest) - pr.f_prev;
         out.state[k] = kOpened;
@@ -269,7 +287,184 @@ void PairIncidence::build(const State& state) {
   pairs = state.pairs.size();
 }
 
-void accumulate(const State& state, const PairIncidence& inc, const PairForces& pf, ParticleForces& out) {
+namespace {
+
+// Adds a contact's dashpots to the damping matrix D of one of its bodies, in (v, w): with
+// G = gamma_t 1 + (gamma_n - gamma_t) n n^T the dashpot force on the body is -G (v + w x b) (its
+// own part), and its torque b x that, so D = J^T G J with J = [1, -[b]x]:
+//   D = [[G, -G [b]x], [[b]x G, -[b]x G [b]x]]
+//     = [[gt 1 + dg n n^T, .], [gt [b]x - dg c n^T, gt (|b|^2 1 - b b^T) + dg c c^T]],
+// dg = gamma_n - gamma_t, c = n x b (0 for a sphere, whose normal passes through its centre).
+inline void add_damping(DampingMatrix& m, double gamma_n, double gamma_t, const Vec3& n, const Vec3& b) {
+  double* d = m.lower;
+  const double gt = gamma_t, dg = gamma_n - gamma_t;
+  const Vec3 c = n.cross(b);
+  const double bb = b.squaredNorm();
+  d[0] += gt + dg * n[0] * n[0];
+  d[1] += dg * n[1] * n[0];
+  d[2] += gt + dg * n[1] * n[1];
+  d[3] += dg * n[2] * n[0];
+  d[4] += dg * n[2] * n[1];
+  d[5] += gt + dg * n[2] * n[2];
+  const double bx[3][3] = {{0.0, -b.z(), b.y()}, {b.z(), 0.0, -b.x()}, {-b.y(), b.x(), 0.0}};
+  for (int r = 0; r < 3; ++r) {
+    double* row = d + DampingMatrix::index(3 + r, 0);
+    for (int col = 0; col < 3; ++col) row[col] += gt * bx[r][col] - dg * c[r] * n[col];
+    for (int q = 0; q <= r; ++q)
+      row[3 + q] += gt * ((r == q ? bb : 0.0) - b[r] * b[q]) + dg * c[r] * c[q];
+  }
+}
+
+// A symmetric 3 x 3 (xx, yx, yy, zx, zy, zz): product with a vector, inverse (adjugate).
+struct Sym3 {
+  double m[6];
+  Vec3 operator*(const Vec3& v) const {
+    return {m[0] * v[0] + m[1] * v[1] + m[3] * v[2], m[1] * v[0] + m[2] * v[1] + m[4] * v[2],
+            m[3] * v[0] + m[4] * v[1] + m[5] * v[2]};
+  }
+  Sym3 inverse() const {
+    const double a = m[0], b = m[1], d = m[2], c = m[3], e = m[4], f = m[5];
+    const double ca = d * f - e * e, cb = c * e - b * f, cc = b * e - c * d;
+    const double r = 1.0 / (a * ca + b * cb + c * cc);
+    return {{ca * r, cb * r, (a * f - c * c) * r, cc * r, (b * c - a * e) * r, (a * d - b * b) * r}};
+  }
+};
+
+// The same sums for a sphere, whose normals pass through its centre (b parallel to n, c = 0):
+// A = (sum gt) 1 + sum dg n n^T, B = [sum gt b]x, C = (sum gt |b|^2) 1 - sum gt b b^T.
+struct SphereDamping {
+  double gt = 0.0, gbb = 0.0;
+  double nn[6] = {}, bb[6] = {};  // sum dg n n^T, sum gt b b^T (xx, yx, yy, zx, zy, zz)
+  Vec3 s = Vec3::Zero();          // sum gt b
+  void add(double gamma_n, double gamma_t, const Vec3& n, const Vec3& b) {
+    const double dg = gamma_n - gamma_t;
+    gt += gamma_t;
+    gbb += gamma_t * b.squaredNorm();
+    s += gamma_t * b;
+    const Vec3 dn = dg * n, tb = gamma_t * b;
+    nn[0] += dn[0] * n[0], nn[1] += dn[1] * n[0], nn[2] += dn[1] * n[1];
+    nn[3] += dn[2] * n[0], nn[4] += dn[2] * n[1], nn[5] += dn[2] * n[2];
+    bb[0] += tb[0] * b[0], bb[1] += tb[1] * b[0], bb[2] += tb[1] * b[1];
+    bb[3] += tb[2] * b[0], bb[4] += tb[2] * b[1], bb[5] += tb[2] * b[2];
+  }
+  // Solves (M + h D) x = r in place, M = diag(m 1, inertia 1): with S_vv = m + h A, S_ww =
+  // inertia + h C and the coupling h [s]x, x_w from the Schur complement S_ww + h^2 [s]x S_vv^-1 [s]x,
+  // then x_v = S_vv^-1 (r_v + h s x x_w).
+  void solve(double h, double mass, double inertia, Vec3& rv, Vec3& rw) const {
+    const double dv = mass + h * gt, dw = inertia + h * gbb;
+    const Sym3 svv{{dv + h * nn[0], h * nn[1], dv + h * nn[2], h * nn[3], h * nn[4], dv + h * nn[5]}};
+    const Sym3 x = svv.inverse();
+    const Vec3 u = h * s;
+    // K = [u]x X [u]x, column by column: u x (X (u x e_j))
+    const Vec3 k0 = u.cross(x * Vec3(0.0, u.z(), -u.y()));
+    const Vec3 k1 = u.cross(x * Vec3(-u.z(), 0.0, u.x()));
+    const Vec3 k2 = u.cross(x * Vec3(u.y(), -u.x(), 0.0));
+    const Sym3 schur{{dw - h * bb[0] + k0[0], -h * bb[1] + k0[1], dw - h * bb[2] + k1[1], -h * bb[3] + k0[2],
+                      -h * bb[4] + k1[2], dw - h * bb[5] + k2[2]}};
+    rw = schur.inverse() * (rw - u.cross(x * rv));
+    rv = x * (rv + u.cross(rw));
+  }
+};
+
+// Solves (M + h D) x = r for one particle, in (v, w), M = diag(m 1, inertia) and D its damping
+// matrix ([[A, B^T], [B, C]], A and C symmetric): by the Schur complement of the translational
+// block, with closed-form 3 x 3 inverses (the matrix is symmetric positive definite).
+inline void solve_damped(const DampingMatrix& d, double h, double mass, const Eigen::Matrix3d& inertia, Vec3& rv,
+                         Vec3& rw) {
+  const double* l = d.lower;
+  Eigen::Matrix3d svv, swv, sww;
+  svv << l[0], l[1], l[3], l[1], l[2], l[4], l[3], l[4], l[5];
+  swv << l[6], l[7], l[8], l[10], l[11], l[12], l[15], l[16], l[17];
+  sww << l[9], l[13], l[18], l[13], l[14], l[19], l[18], l[19], l[20];
+  svv *= h;
+  svv.diagonal().array() += mass;
+  swv *= h;
+  sww = h * sww + inertia;
+  const Eigen::Matrix3d x = svv.inverse();
+  const Eigen::Matrix3d y = swv * x;
+  const Eigen::Matrix3d schur = sww - y * swv.transpose();
+  rw = schur.inverse() * (rw - y * rv);
+  rv = x * (rv - swv.transpose() * rw);
+}
+
+}  // namespace
+
+namespace {
+
+// One bulk particle's sums and its implicit dashpots (accumulate()); Sphere: the particle is a
+// sphere (its contact normals pass through its centre, and its inertia is a scalar).
+template <bool Sphere>
+void gather(const Model& model, const State& state, const Predicted& pred, const PairIncidence& inc,
+            const PairForces& pf, int p, ParticleForces& out) {
+  Vec3 fo = Vec3::Zero(), fc = Vec3::Zero(), to = Vec3::Zero(), tc = Vec3::Zero();
+  std::conditional_t<Sphere, SphereDamping, DampingMatrix> damping;
+  bool damped = false;
+  for (int e = inc.start[p]; e < inc.start[p + 1]; ++e) {
+    const int k = inc.entry[e] >> 1;
+    const unsigned char s = pf.state[k];
+    if (s == kApart) continue;
+    const bool is_j = inc.entry[e] & 1;
+    const Vec3& b = is_j ? pf.b_j[k] : pf.b_i[k];
+    const double sign = is_j ? -1.0 : 1.0;  // the force on j is the reaction
+    const Vec3 f_close = sign * (s == kTouching ? pf.f_open[k] : pf.f_close[k]);
+    fc += f_close;
+    tc += b.cross(f_close);
+    if (s == kTouching && (pf.damp_n[k] != 0.0 || pf.damp_t[k] != 0.0)) {
+      if constexpr (Sphere) damping.add(pf.damp_n[k], pf.damp_t[k], pf.normal[k], b);
+      else add_damping(damping, pf.damp_n[k], pf.damp_t[k], pf.normal[k], b);
+      damped = true;
+    }
+    if (s == kOpened) continue;
+    const Vec3 f_open = sign * pf.f_open[k];
+    fo += f_open;
+    to += b.cross(f_open);
+  }
+  if (damped) {
+    // The dashpots implicit in v_{n+1}: the closing kick is M v_{n+1} = M v_{n+1/2} + dt/2 F,
+    // F the forces at v_{n+1}; they were evaluated at the guess g (predict()). One step of
+    // Newton's method with the particle's damping matrix D for the Jacobian, the neighbours held
+    // at their guesses:
+    //   (M + dt/2 D) dx = M (u - g),  u = v_{n+1/2} + dt/2 M^-1 F(g),
+    // and F(g) - D dx is the force at g + dx, in (v, w). D doubles contacts between two free
+    // bodies, so that summed over the bed it majorizes the dashpots' Jacobian: the step then
+    // contracts the guess's error for any damping and any number of contacts
+    // (docs/contact-model.md). Only touching pairs are in D, whose closing and opening forces are
+    // one, so the same D dx comes off both.
+    const Species& sp = model.species[state.species[p]];
+    const double h = 0.5 * model.dt;
+    // M (u - g), with M u = M v_{n+1/2} + dt/2 (F_close + m gravity)
+    const Vec3 rv = sp.mass * (state.v[p] - pred.v[p] + h * model.gravity) + h * fc;
+    Vec3 dv = rv;
+    Vec3 t_d;
+    if constexpr (Sphere) {
+      const Vec3 rw = sp.inertia * (state.w[p] - pred.w[p]) + h * tc;
+      Vec3 dw = rw;
+      damping.solve(h, sp.mass, sp.inertia, dv, dw);
+      t_d = (rw - sp.inertia * dw) / h;  // D dx = (M (u - g) - M dx) / (dt/2)
+    } else {
+      const Eigen::Matrix3d r = state.q[p].toRotationMatrix();
+      const Eigen::Matrix3d inertia = r * sp.inertia_body.asDiagonal() * r.transpose();
+      const Vec3 rw = inertia * (state.w[p] - pred.w[p]) + h * tc;
+      Vec3 dw = rw;
+      solve_damped(damping, h, sp.mass, inertia, dv, dw);
+      t_d = (rw - inertia * dw) / h;
+    }
+    const Vec3 f_d = (rv - sp.mass * dv) / h;
+    fc -= f_d;
+    fo -= f_d;
+    tc -= t_d;
+    to -= t_d;
+  }
+  out.f_open[p] = fo;
+  out.f_close[p] = fc;
+  out.t_open[p] = to;
+  out.t_close[p] = tc;
+}
+
+}  // namespace
+
+void accumulate(const Model& model, const State& state, const Predicted& pred, const PairIncidence& inc,
+                const PairForces& pf, ParticleForces& out) {
   const int nb = state.n_bulk;
   out.f_open.resize(nb);
   out.f_close.resize(nb);
@@ -277,26 +472,8 @@ void accumulate(const State& state, const PairIncidence& inc, const PairForces& 
   out.t_close.resize(nb);
 #pragma omp parallel for schedule(static) if (nb >= kParallelMin)
   for (int p = 0; p < nb; ++p) {
-    Vec3 fo = Vec3::Zero(), fc = Vec3::Zero(), to = Vec3::Zero(), tc = Vec3::Zero();
-    for (int e = inc.start[p]; e < inc.start[p + 1]; ++e) {
-      const int k = inc.entry[e] >> 1;
-      const unsigned char s = pf.state[k];
-      if (s == kApart) continue;
-      const bool is_j = inc.entry[e] & 1;
-      const Vec3& b = is_j ? pf.b_j[k] : pf.b_i[k];
-      const double sign = is_j ? -1.0 : 1.0;  // the force on j is the reaction
-      const Vec3 f_close = sign * (s == kTouching ? pf.f_open[k] : pf.f_close[k]);
-      fc += f_close;
-      tc += b.cross(f_close);
-      if (s == kOpened) continue;
-      const Vec3 f_open = sign * pf.f_open[k];
-      fo += f_open;
-      to += b.cross(f_open);
-    }
-    out.f_open[p] = fo;
-    out.f_close[p] = fc;
-    out.t_open[p] = to;
-    out.t_close[p] = tc;
+    if (model.species[state.species[p]].is_sphere()) gather<true>(model, state, pred, inc, pf, p, out);
+    else gather<false>(model, state, pred, inc, pf, p, out);
   }
 }
 

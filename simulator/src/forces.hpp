@@ -3,10 +3,14 @@
 // Time integration is velocity Verlet (integrator.hpp). Two refinements keep collisions accurate
 // at the paper's strong damping (e = 0.1, where the dashpot force jumps by gamma_n |v_n| when a
 // contact opens or closes):
-//  * dashpots see a second-order estimate of the end-of-step velocity, not the half-step velocity
-//    (first order: a 4 % error in e at dt = t_c/50). Tangential: the particles' predictor
-//    v* = v_n + dt (3/2 a_n - 1/2 a_{n-1}); normal: the pair's own implicit prediction
-//    (dashpot_normal_speed in forces.cpp), stable however light the pair is along n;
+//  * dashpots act at the end-of-step velocity v_{n+1}, not the half-step velocity (first order: a
+//    4 % error in e at dt = t_c/50), and implicitly: the pairs are evaluated at the particles'
+//    guesses v* = v_n + dt a_n (compute_pair_forces), then accumulate() takes one Newton step per
+//    particle with its damping matrix (its own contacts' dashpots, doubled between two free
+//    bodies: a majorant of the bed's), which is stable for any damping and any number of
+//    contacts on a particle (docs/contact-model.md). On the step a contact closes or opens, its
+//    normal dashpot sees the pair's own implicit prediction instead (dashpot_normal_speed in
+//    forces.cpp) and stays out of the damping matrix;
 //  * on the step where a contact closes or opens, its force is integrated only over the part of
 //    the step the contact existed (trapezoid over that fraction: the elastic part runs linearly
 //    from 0, the dashpot jumps). The force used to close the step then differs from the one that
@@ -40,14 +44,26 @@ enum PairState : unsigned char {
 struct PairForces {
   std::vector<Vec3> f_open, f_close;       // force on i
   std::vector<Vec3> b_i, b_j;              // branch vectors, centre -> contact point (torques)
+  std::vector<Vec3> normal;                // contact normal (i -> j)
+  // The pair's dashpots as kick() takes them, for touching pairs (0 on the steps a contact opens
+  // or closes): gamma_n and gamma_t, times 2 between two free bodies, 1 against a fixed one.
+  std::vector<double> damp_n, damp_t;
   std::vector<unsigned char> state;        // PairState
   void resize(std::size_t n);
 };
 
-// Per-bulk-particle sums, [n_bulk]: force and torque to close this step and to open the next one.
-// (Forces on fixed particles are never needed.)
+// Per-bulk-particle sums, [n_bulk]: force and torque to close this step and to open the next one,
+// with the dashpots of touching pairs at v_{n+1} (accumulate()). (Forces on fixed particles are
+// never needed.)
 struct ParticleForces {
   std::vector<Vec3> f_open, f_close, t_open, t_close;
+};
+
+// A particle's damping matrix: its own part of the Jacobian -d(F, T)/d(v, w) of its contacts'
+// dashpots, doubled for contacts between two free bodies (accumulate()).
+struct DampingMatrix {
+  double lower[21] = {};  // the lower triangle of the symmetric 6 x 6, row by row, in (v, w)
+  static constexpr int index(int i, int j) { return i * (i + 1) / 2 + j; }  // j <= i
 };
 
 // Which pairs touch each bulk particle, in pair order (CSR): entries of particle p are
@@ -84,7 +100,10 @@ struct ForceCounters {
 // them of that type); updates each pair's history (xi, f_prev, in_contact, warm start).
 ForceCounters compute_pair_forces(const Model& model, State& state, const Predicted& pred, PairType type,
                                   const std::vector<int>* indices, PairForces& out);
-// Sum pair results per bulk particle (deterministic order, independent of thread count).
-void accumulate(const State& state, const PairIncidence& inc, const PairForces& pf, ParticleForces& out);
+// Sum pair results per bulk particle (deterministic order, independent of thread count), and make
+// the dashpots of touching pairs implicit in v_{n+1}: the forces were evaluated with the guesses
+// `pred`; each particle's sums are corrected by one Newton step with its damping matrix.
+void accumulate(const Model& model, const State& state, const Predicted& pred, const PairIncidence& inc,
+                const PairForces& pf, ParticleForces& out);
 
 }  // namespace tumbler

@@ -56,9 +56,9 @@ void predict(const Model& model, const State& state, Predicted& pred) {
   pred.w.resize(n);
 #pragma omp parallel for schedule(static) if (n >= kParallelMin)
   for (int p = 0; p < n; ++p) {
-    if (p < nb) {
-      pred.v[p] = state.v[p] + dt * state.a[p] - 0.5 * dt * state.a_prev[p];
-      pred.w[p] = state.w[p] + dt * state.alpha[p] - 0.5 * dt * state.alpha_prev[p];
+    if (p < nb) {  // v_n + dt a_n (state.v holds v_{n+1/2} = v_n + dt/2 a_n)
+      pred.v[p] = state.v[p] + 0.5 * dt * state.a[p];
+      pred.w[p] = state.w[p] + 0.5 * dt * state.alpha[p];
     } else {
       pred.v[p] = state.v[p];
       pred.w[p] = state.w[p];

@@ -2,8 +2,9 @@
 //
 //   kick_drift: v_{n+1/2} = v_n + dt/2 a_n;  x_{n+1} = x_n + dt v_{n+1/2}   (bulk; w likewise)
 //   move_wall:  fixed particles at the wall angle of t_{n+1}, with their rigid-body v and w
-//   predict:    dashpot velocities v* = v_n + dt (3/2 a_n - 1/2 a_{n-1}) (forces.hpp)
-//   kick:       v_{n+1} = v_{n+1/2} + dt/2 a_close;  then a_{n-1} <- a_n, a_n <- a_open
+//   predict:    the guess of v_{n+1} the dashpots are evaluated at, v* = v_n + dt a_n (forces.hpp)
+//   kick:       v_{n+1} = v_{n+1/2} + dt/2 a_close;  then a_{n-1} <- a_n, a_n <- a_open (the
+//               forces hold the dashpots implicit in v_{n+1}: accumulate() in forces.hpp)
 // Spheroids: the kicks act on the world angular momentum L = I_world w (alpha = I_world^-1 T), and
 // the drift includes the exact free rotation of q and L (rigid_body.hpp). Spheres carry no
 // orientation (identity). Fixed particles are never integrated.

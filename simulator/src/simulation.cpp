@@ -69,7 +69,7 @@ void Simulation::evaluate_forces() {
       incidence_.build(state_);
       incidence_.list_build = counters_.list_builds;
     }
-    accumulate(state_, incidence_, pair_forces_, particle_forces_);
+    accumulate(model_, state_, pred_, incidence_, pair_forces_, particle_forces_);
   }
   counters_.contacts_last = fc.contacts;
   elastic_energy_ = fc.elastic_energy;

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 
 using namespace tumbler;
@@ -31,6 +32,9 @@ TEST(Rolling, SlidingSphereEndsRollingAtFiveSevenths) {
     if (vx_at_half == 0 && sim.state().time >= 0.5 * t_roll) vx_at_half = sim.state().v[0].x();
   }
   const State& st = sim.state();
+  std::printf("rolling: v at t_roll/2 %+.3e from v0 - mu g t; end v/v0 %+.3e from 5/7; w r - v %+.2e; v_z %.1e\n",
+              vx_at_half - (v0 - mu * g * 0.5 * t_roll), st.v[0].x() / v0 - 5.0 / 7.0, st.w[0].y() * 0.5 - st.v[0].x(),
+              st.v[0].z());
   // sliding phase: v = v0 - mu g t
   EXPECT_NEAR(vx_at_half, v0 - mu * g * 0.5 * t_roll, 2e-3);
   EXPECT_NEAR(st.v[0].x() / v0, 5.0 / 7.0, 1e-3);
@@ -125,4 +129,44 @@ TEST(Stability, OverlapBeyondTheBoundStopsTheRun) {
   ok.advance_stage();
   for (int k = 0; k < 200; ++k) ok.step();
   EXPECT_TRUE(ok.failure().empty()) << ok.failure();
+}
+
+// e = 0.1, mu = 0.5, spheres and spheroids (AR 2.5, 0.4) in a periodic box without gravity: a
+// cooling gas whose collisions are damped, 20 time units. The pair forces are equal and opposite,
+// but the implicit dashpots' correction (forces.cpp accumulate(): one Newton step per particle
+// with its own damping matrix, doubled between free bodies) is not pairwise, so the total momentum
+// is not kept to round-off (it was until 2026-12-13). It changes by the Newton step's residual,
+// second order in dt: measured largest |P - P0| / sum m |v0| 2.5e-4 at t_c/50, 3.9e-5 at t_c/100
+// (7.9e-4 at t_c/25, 1.3e-5 at t_c/200).
+TEST(DampedGas, MomentumChangesOnlyAtSecondOrderInDt) {
+  const double tc = 0.05;
+  auto run = [&](double dt) {
+    Model m = box_model({sphere("ball", 0.5, 1.0), spheroid("rod", 2.5, 0.5, 1.0), spheroid("disc", 0.4, 0.5, 1.0)},
+                        law_from(0.1, tc, 0.5, 0.5), dt, Vec3(0, 0, 0), Vec3(7, 7, 7), {true, true, true},
+                        Vec3::Zero(), 100.0);
+    m.schedule.insert_count = {40, 40, 40};
+    m.schedule.insert_speed = 1.0;
+    m.seed = 11;
+    Simulation sim(m, State{});
+    sim.advance_stage();
+    double scale = 0.0;  // sum m |v| at the start
+    for (int i = 0; i < sim.state().n_bulk; ++i)
+      scale += m.species[sim.state().species[i]].mass * sim.state().v[i].norm();
+    const double ke0 = kinetic_energy(sim.model(), sim.state());
+    const Vec3 p0 = momentum(sim.model(), sim.state());
+    double worst = 0.0;
+    long contact_steps = 0;
+    for (int k = 1; k <= static_cast<int>(std::lround(20.0 / dt)); ++k) {
+      sim.step();
+      contact_steps += sim.counters().contacts_last;
+      worst = std::max(worst, (momentum(sim.model(), sim.state()) - p0).norm() / scale);
+    }
+    std::printf("damped gas at t_c/%.0f: contact-steps %ld, KE at the end %.2e of the start, largest |P - P0| / "
+                "sum m|v0| %.2e\n", tc / dt, contact_steps, kinetic_energy(sim.model(), sim.state()) / ke0, worst);
+    EXPECT_GT(contact_steps, 20000);
+    EXPECT_TRUE(sim.failure().empty()) << sim.failure();
+    return worst;
+  };
+  EXPECT_LT(run(tc / 50), 1e-3);
+  EXPECT_LT(run(tc / 100), 2.5e-4);
 }

@@ -14,8 +14,9 @@
 //                periodic box on a plane under g = 30: it comes to rest, the floor overlaps sum to
 //                the bed's weight over k_n, horizontal cuts carry the weight above them.
 //     TimeStepNearTheStabilityLimit: a bed of spheres, rods (AR 2.5) and discs (AR 0.2) settled at
-//                t_c/50, continued at t_c/10, t_c/5 and beyond the Verlet limit 2/omega of its
-//                stiffest pair (lightest effective mass along the normal, lever arms included).
+//                t_c/50, continued at t_c/40 .. t_c/5 (it stays at rest) and beyond the Verlet limit
+//                2/omega of its stiffest pair (lightest effective mass along the normal, lever arms
+//                included: a guard stops it); beds poured at t_c/20 .. t_c/5 come to rest.
 // Measured figures are printed (ctest --output-on-failure / -V shows them); docs/performance.md has
 // them from this machine.
 #include "integrator.hpp"
@@ -584,28 +585,48 @@ TEST(Stress, TimeStepBeyondTheStabilityLimitStopsWithAGuard) {
   }
 }
 
-// Below the Verlet limit, at t_c/10 and t_c/5, the same bed must stay at rest.
-//
-// DISABLED: it finds a bug (reported, not worked around here). The bed is stopped by the overlap
-// guard within 16 steps at t_c/10 and 9 at t_c/5, and from about t_c/30 on it does not stay at
-// rest (t_c/25: no failure, but particles move 0.8 d and KE reaches 5e-2 m g d in 5 time units),
-// far inside the Verlet limit. The dashpots are the cause: the tangential dashpot acts on the
-// Adams-Bashforth predicted velocities (integrator.cpp predict()), an explicit predictor, and a
-// particle with several contacts carries the damping of all of them on its spin. A bed of spheres
-// alone poured at t_c/20 never comes to rest (KE 6e-3 m g d after 100 time units) and at t_c/10
-// is stopped by the energy guard; with contact.tangential_damping = 0 it settles at both and
-// first fails at t_c/5 (the normal dashpot, implicit per pair but explicit between the contacts of
-// one particle). The paper's drum at time.dt = t_c/10 (allowed: dt <= t_c/5) is stopped by the
-// energy guard at step 800 while settling, at t_c/20 at t = 106; with tangential_damping = 0 it
-// runs clean at t_c/10. Enable once the dashpots are stable up to the Verlet limit (or change the
-// time steps asked for here to the range time.dt is then documented to allow).
-TEST(Stress, DISABLED_TimeStepBelowTheStabilityLimitStaysAtRest) {
+// Below the Verlet limit the bed must stay at rest, and beds poured at large steps must come to
+// rest. Until 2026-12-13 they did not from about t_c/30 on, far inside the Verlet limit: the
+// dashpots were explicit between the contacts of a particle (tangential: Adams-Bashforth predicted
+// velocities; normal: implicit per pair only), and a particle with several contacts carries the
+// damping of all of them (a sphere's spin with 6 contacts is damped at c dt = 0.4 at t_c/50, 2 at
+// t_c/10). Now kick() makes every dashpot implicit in v_{n+1} (docs/contact-model.md).
+//  (a) the rested bed continued at t_c/40 .. t_c/5 (up to 0.78 of the Verlet limit): no guard,
+//      KE below 1e-4 m g d, no particle moving 0.05 d (before: creeping from t_c/33, 0.8 d at
+//      t_c/25, guards from t_c/20);
+//  (b) beds poured and settled at t_c/20 and t_c/10 (spheres alone also t_c/5), spheres alone and
+//      the mixed bed: at rest (KE < 1e-6 m g d per particle) within 100 time units, no guard
+//      (before: spheres at t_c/20 still at 5e-3 m g d after 100 time units, the energy guard at
+//      t_c/10; the mixed bed stopped by the energy guard at t_c/20, the overlap guard at t_c/10).
+TEST(Stress, TimeStepBelowTheStabilityLimitStaysAtRest) {
   const RestedBed bed = rested_bed();
-  for (double dt : {kTc / 10, kTc / 5}) {
+  for (double div : {40.0, 33.0, 25.0, 20.0, 10.0, 5.0}) {
+    const double dt = kTc / div;
     const Continued r = continue_at(bed, dt);
-    EXPECT_TRUE(r.failure.empty()) << "dt " << dt / kTc << " t_c: " << r.failure;
-    EXPECT_LT(r.ke_max, 1e-4) << "dt " << dt / kTc << " t_c";
-    EXPECT_LT(r.moved, 0.05) << "dt " << dt / kTc << " t_c";
+    EXPECT_TRUE(r.failure.empty()) << "dt t_c/" << div << ": " << r.failure;
+    EXPECT_LT(r.ke_max, 1e-4) << "dt t_c/" << div;
+    EXPECT_LT(r.moved, 0.05) << "dt t_c/" << div;
     EXPECT_TRUE(r.finite);
+  }
+  for (const bool mixed : {false, true}) {
+    // (the mixed bed at t_c/5 is stopped by the overlap guard while filling: grains falling onto
+    // AR 0.2 discs, 5 steps per collision; not a dashpot matter)
+    for (double div : mixed ? std::vector<double>{20.0, 10.0} : std::vector<double>{20.0, 10.0, 5.0}) {
+      const auto t0 = std::chrono::steady_clock::now();
+      Model m = bed_model(1.0, kTc, 40, 0.2, 5.0, 14.0, kTc / div, 1e-6, 5);
+      if (!mixed) m.schedule.insert_count = {120, 0, 0, 0};
+      m.schedule.settle_max_time = 100.0;
+      Simulation sim(m, bed_state(m));
+      sim.advance_stage();
+      const double t_rest = settle(sim, 150.0);
+      std::printf("  %s poured at t_c/%.0f: %s after %.1f time units (KE %.2e m g d), %.1f s wall; %s\n",
+                  mixed ? "mixed bed" : "120 spheres", div, t_rest > 0 && !sim.counters().settle_hit_max ? "at rest" : "NOT at rest",
+                  sim.counters().settle_end_time, sim.counters().settle_end_ke, seconds_since(t0),
+                  sim.failure().empty() ? "no failure" : sim.failure().substr(0, 70).c_str());
+      EXPECT_TRUE(sim.failure().empty()) << sim.failure();
+      EXPECT_GT(t_rest, 0.0);
+      EXPECT_FALSE(sim.counters().settle_hit_max) << "KE " << sim.counters().settle_end_ke;
+      EXPECT_LT(sim.counters().settle_end_ke, 1e-6);
+    }
   }
 }
