@@ -94,7 +94,8 @@ bool pair_geometry_at(const State& state, double model_dt, const SolverSettings&
   }
 }
 
-// The relative normal speed (> 0 approaching) the normal dashpot sees at t_{n+1}. Velocity
+// The relative normal speed (> 0 approaching) the normal dashpot sees at t_{n+1} on the steps a
+// contact closes or opens (touching contacts are made implicit by accumulate()). Velocity
 // Verlet gives u_{n+1} = u_n + dt/2 (alpha_n + alpha_{n+1}) for the contact points' relative
 // normal velocity u and acceleration alpha. Of alpha_{n+1}, the pair's own force is taken at
 // t_{n+1} (its elastic part is known, its dashpot -gamma_n u_{n+1} implicitly), the other forces

@@ -41,7 +41,8 @@ struct State {
   std::vector<Vec3> w;             // angular velocity
   std::vector<Vec3> a;             // acceleration of the last force evaluation (opening half-kick)
   std::vector<Vec3> alpha;         // angular acceleration, likewise
-  std::vector<Vec3> a_prev;        // acceleration one step earlier (velocity predictor)
+  std::vector<Vec3> a_prev;        // acceleration one step earlier (kept in checkpoints; unused by
+                                   // the integrator since the dashpots went implicit, 2026-12-13)
   std::vector<Vec3> alpha_prev;
   std::vector<Vec3> x_ref;         // fixed particles: position at wall angle 0; bulk: unused
   std::vector<Eigen::Quaterniond> q;  // orientation, body -> world; integrated for spheroids only

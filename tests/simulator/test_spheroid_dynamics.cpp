@@ -367,7 +367,8 @@ TEST(SpheroidUnitAspect, BehavesLikeSphereToRoundOff) {
 // pair is light along its normal (inverse effective mass 1/m + rho^2/I_perp, about 5 times that of
 // two spheres). The dashpots' explicit Adams-Bashforth velocity predictor is unstable there: the
 // disc never came to rest (|v| ~ 3e-3 after 10 time units with 8 beads, chattering on and off its
-// supports); the pair's own implicit prediction (forces.cpp) lets it settle to round-off.
+// supports); the pair's own implicit prediction (forces.cpp, until 2026-12-13), and now the
+// implicit dashpots of every touching contact (accumulate()), let it settle to round-off.
 TEST(SpheroidOnSupports, DiscOnBeadsUnderItsRimComesToRest) {
   const double tc = 0.05, bead = 0.25, rho = 0.95;
   const ContactLaw law = law_from(0.1, tc, 0.5, 0.5);
