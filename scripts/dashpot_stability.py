@@ -25,7 +25,9 @@ differ in the velocity the dashpots see at t_{n+1}:
   newton    (tumbler since 2026-12-13) forces at the guess g, then one Newton step with the
             particle's own damping matrix doubled for contacts between free bodies:
             v' = g + (u - g) / (1 + h/2 * 2 C_s), u = v+ + h/2 a(g);
-  implicit  the dashpots at the exact v' (trapezoidal in the damping).
+  implicit  the dashpots at the exact v' (trapezoidal in the damping);
+  pairwise  (not used; printed last) newton, then the pair forces re-evaluated, linearly, at the
+            Newton iterate: pairwise equal and opposite, so momentum is kept, at one more pass.
 The amplification matrix of one step is built column by column; a scheme is stable where its
 spectral radius is <= 1 for every lam.
 """
@@ -64,6 +66,10 @@ def step(scheme, st, h, Ks, Cs, lam, N, kappa=2.0):
         u = vh + 0.5 * h * (-K * y1 - C * g)
         v1 = g + (u - g) / (1 + 0.5 * h * kappa * Cs)
         a1 = 2 * (v1 - vh) / h
+    elif scheme == 'pairwise':  # newton, then every pair's dashpot re-evaluated at the iterate
+        u = vh + 0.5 * h * (-K * y1 - C * g)
+        x = g + (u - g) / (1 + 0.5 * h * kappa * Cs)
+        a1 = -K * y1 - C * x
     elif scheme == 'implicit':
         v1 = (vh - 0.5 * h * K * y1) / (1 + 0.5 * h * C)
         a1 = 2 * (v1 - vh) / h
@@ -119,3 +125,6 @@ if __name__ == '__main__':
     print("mode          " + " ".join(f"k={k:<6}" for k in (1, 2, 3, 4, 8)))
     for name, (Ks, Cs), N in (('spin N=6', spin(6), 6), ('spin N=12', spin(12), 12), ('normal N=12', normal(12), 12)):
         print(f"{name:<13} " + " ".join(f"{largest_stable_dt('newton', Ks, Cs, N, kappa=k):8.3f}" for k in (1, 2, 3, 4, 8)))
+    print("\npairwise (newton, then the pair forces at the iterate; keeps momentum): largest stable dt / t_c")
+    for name, mode in (('spin', spin), ('normal', normal)):
+        print(f"{name:<7}" + " ".join(f"N={N}: {largest_stable_dt('pairwise', *mode(N), N):.3f}" for N in (1, 4, 6, 12)))
