@@ -169,9 +169,9 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
           relative_velocity(g.n, state.v[i], state.w[i], bi, state.v[j], state.w[j], bj);
       const double ddelta = drift.vn * dt;
 
-      // The dashpots see the particles' guesses of v_{n+1} (predict()); kick() makes them implicit
-      // in v_{n+1} from there, with each particle's damping matrix (accumulate()), for which the
-      // pair gives its gammas, doubled between two free bodies (a majorant, kick()).
+      // The dashpots see the particles' guesses of v_{n+1} (predict()); accumulate() makes them
+      // implicit in v_{n+1} from there, with each particle's damping matrix, for which a touching
+      // pair gives its gammas, doubled between two free bodies (a majorant of the bed's).
       auto dashpot_velocity = [&] {
         return relative_velocity(g.n, pred.v[i], pred.w[i], bi, pred.v[j], pred.w[j], bj);
       };
@@ -387,10 +387,6 @@ inline void solve_damped(const DampingMatrix& d, double h, double mass, const Ei
   rw = schur.inverse() * (rw - y * rv);
   rv = x * (rv - swv.transpose() * rw);
 }
-
-}  // namespace
-
-namespace {
 
 // One bulk particle's sums and its implicit dashpots (accumulate()); Sphere: the particle is a
 // sphere (its contact normals pass through its centre, and its inertia is a scalar).

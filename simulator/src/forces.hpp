@@ -45,8 +45,9 @@ struct PairForces {
   std::vector<Vec3> f_open, f_close;       // force on i
   std::vector<Vec3> b_i, b_j;              // branch vectors, centre -> contact point (torques)
   std::vector<Vec3> normal;                // contact normal (i -> j)
-  // The pair's dashpots as kick() takes them, for touching pairs (0 on the steps a contact opens
-  // or closes): gamma_n and gamma_t, times 2 between two free bodies, 1 against a fixed one.
+  // The pair's dashpots as accumulate() takes them into the damping matrices (written for
+  // touching pairs only): gamma_n and gamma_t, times 2 between two free bodies, 1 against a
+  // fixed one.
   std::vector<double> damp_n, damp_t;
   std::vector<unsigned char> state;        // PairState
   void resize(std::size_t n);
