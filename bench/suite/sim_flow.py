@@ -248,7 +248,5 @@ def verdict(p, results, noises):
             if abs(errs[k]["angle"]) > 3 * max(nz["angle"], max(abs(errs[j]["angle"]) for j in fine) if fine else 0):
                 lines.append(f" At t_c/{k} the flow is visibly different (angle {fmt(errs[k]['angle'], 2)}°).")
     lines.append(" **The default t_c/50 stands**: at t_c/50 and finer the flow agrees with the reference within the "
-                 "variability between realisations; coarser steps are stopped by the guards or change the flow, and "
-                 "the dashpots' stability margin at t_c/50 is only about 1.5 in dense beds (docs/performance.md, "
-                 "stress tests).")
+                 "variability between realisations; coarser steps are stopped by the guards or change the flow.")
     return "".join(lines) + "\n"
