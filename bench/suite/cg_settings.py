@@ -170,7 +170,7 @@ def run(ctx):
     md += stride_text(strides, figs[0])
     md += grid_text(grids, figs[1], p, L)
     md += width_text(widths, figs[2], p, L)
-    md += defaults_text(strides, grids, widths, p, L, info["seconds"])
+    md += defaults_text(ctx, strides, grids, widths, p, L, info["seconds"])
     return Section(md, figs)
 
 
@@ -270,7 +270,7 @@ def find(runs, key, value):
     return next((r for r in runs if r["sets"][key] == value), None)
 
 
-def stride_defaults(strides, sim_seconds):
+def stride_defaults(ctx, strides, sim_seconds):
     ref = strides[0]
     by_dt = {r["label"].split()[0]: r for r in strides}  # labels start with the Δt_out value
     within = [r for r in strides[1:] if growth(r, ref) <= 0.10]
@@ -298,6 +298,11 @@ def stride_defaults(strides, sim_seconds):
         md += (f"The time fell from {fmt(ref['seconds'], 3)} s to {fmt(r01['seconds'], 3)} s at Δt_out = 0.1, "
                + ("not in proportion to the frames" if per01 > 1.3 * per1 else "about in proportion to the frames")
                + f" ({fmt(1e3 * per1, 2)} ms per frame at stride 1, {fmt(1e3 * per01, 2)} at Δt_out = 0.1). ")
+    worst_rise = max(growth(r, ref) for r in strides[1:])
+    ctx.decide("stride", "1 (every frame written at output.interval = 0.01)", 1,
+               ref["seconds"] < sim_seconds and worst_rise > 0,
+               f"CG of every frame {fmt(ref['seconds'], 3)} s against {fmt(sim_seconds, 3)} s to simulate them; "
+               f"fewer frames raise the worst field's uncertainty, by up to {pct(worst_rise)}")
     md += (f"**Default: every written frame (stride 1, Δt_out = 0.01), unchanged.** The CG of all frames took "
            f"{fmt(ref['seconds'], 3)} s against {fmt(sim_seconds, 3)} s to simulate them, and every frame lowers the "
            "noise of Φ_g and Φ_k")
@@ -307,7 +312,7 @@ def stride_defaults(strides, sim_seconds):
     return md + ".\n"
 
 
-def grid_defaults(grids, L):
+def grid_defaults(ctx, grids, L):
     ref = grids[-1]
     g60 = find(grids, "grid.nx", 60)
     md = ("- **Grid.** The values of φ, σ and Φ_g at a point do not depend on the grid; Φ_k (a finite difference "
@@ -329,6 +334,10 @@ def grid_defaults(grids, L):
     if good:
         coarsest = min(good, key=lambda r: r["sets"]["grid.nx"])
         dx_c = L / coarsest["sets"]["grid.nx"]
+        ctx.decide("grid.nx, grid.nz", f"{BASE['grid']}² over [−R, R]² (Δx = c/2 at R = 15)", BASE["grid"], dx_c >= 0.5,
+                   f"the coarsest grid with every field's error below half its noise has Δx/c = {fmt(dx_c, 2)} "
+                   f"({coarsest['label'].split()[0]} on this R = {fmt(L / 2, 2)} drum)"
+                   + (f"; Φ_k on 60² is off by {fmt(g60['err']['rms_Phi_k'], 2)}" if g60 else ""))
         md += (f"The coarsest grid whose error stays below half the noise in every field is "
                f"{coarsest['label'].split()[0]} (Δx/c = {fmt(dx_c, 2)}). ")
         if dx_c < 0.5:
@@ -341,16 +350,19 @@ def grid_defaults(grids, L):
         else:
             md += "**Default 60² (the paper's, design.md §5): unchanged**, it is fine enough by this measure.\n"
     else:
+        ctx.decide("grid.nx, grid.nz", f"{BASE['grid']}² over [−R, R]²", BASE["grid"], False,
+                   "no grid coarser than the reference keeps every field's error below half its noise")
         md += ("No grid coarser than the reference keeps every field's error below half its noise. "
                "**Default 60² (the paper's): unchanged**, but finer grids are worth their cost.\n")
     return md
 
 
-def kernel_defaults(widths):
+def kernel_defaults(ctx, widths):
     lucy, gauss = widths["lucy"], widths["gaussian"]
     l05, g05 = lucy[0], gauss[0]
     l1, g1 = find(lucy, "kernel.width", 1.0), find(gauss, "kernel.width", 1.0)
     md = "- **Kernel.** "
+    below = None
     if g05["sets"]["kernel.width"] == l05["sets"]["kernel.width"]:
         e = g05["err"]
         below = all(e[f"rms_{n}"] < l05["noise"][f"rms_{n}"] for n in FIELDS)
@@ -375,18 +387,27 @@ def kernel_defaults(widths):
            + ", ".join(f"{fmt(r['means']['Phi_g'], 2)}" for r in lucy) + ". ")
     if np.sign(lucy[0]["means"]["Phi_g"]) != np.sign(lucy[-1]["means"]["Phi_g"]):
         md += "⟨Φ_g⟩ even changes sign over this range. "
+    slower = l1["seconds"] < g1["seconds"] if l1 and g1 else None
+    ctx.decide("kernel.type", "lucy", BASE["kernel"], bool(below) and bool(slower),
+               "Gaussian and Lucy " + ("differ by less than the noise" if below else "differ by more than the noise"
+                                       if below is not None else "not compared at one cut-off")
+               + (f"; the Gaussian takes {fmt(g1['seconds'] / l1['seconds'], 2)}× the time" if l1 and g1 else ""))
+    ctx.decide("kernel.width", "1 (the paper's c, in sphere diameters)", BASE["width"], True,
+               "a choice of resolution, not a setting that converges: S = "
+               + ", ".join(f"{fmt(r['q']['S_mean'], 2)}" for r in lucy) + f" for c = {widths_text}; "
+               "kept at the paper's so that results compare with it")
     md += ("**Default c = 1 (MercuryCG's setWidth(1), the paper's): unchanged**; results at different widths "
            "are not comparable, S least of all.\n")
     return md
 
 
-def defaults_text(strides, grids, widths, p, L, sim_seconds):
+def defaults_text(ctx, strides, grids, widths, p, L, sim_seconds):
     """The defaults and why, with the numbers of this run (the wording follows the numbers)."""
     md = "### Defaults\n\n"
     md += ("cgtool's defaults and pipeline/cg.toml agree: stride 1 (every written frame, Δt_out = 0.01), grid "
            "60 × 60 over [−R, R]², Lucy, c = 1 (pipeline/cg.toml adds blocks = 10 for the fit's bootstrap). "
            "What this run says about each:\n\n")
-    md += stride_defaults(strides, sim_seconds)
-    md += grid_defaults(grids, L)
-    md += kernel_defaults(widths)
+    md += stride_defaults(ctx, strides, sim_seconds)
+    md += grid_defaults(ctx, grids, L)
+    md += kernel_defaults(ctx, widths)
     return md + "\n"

@@ -88,10 +88,10 @@ def run(ctx):
         seconds, summary = cgfields.run_cg(ctx, runs[prec]["traj"], out, {"blocks": 2})
         runs[prec].update(cg_seconds=seconds, summary=summary, q=cgfields.load(out), raw=load_fields(out))
         ctx.progress(f"coarse-grained the {prec} file in {seconds:.1f} s")
-    return Section(describe(runs, check_rows, output))
+    return Section(describe(ctx, runs, check_rows, output))
 
 
-def describe(runs, check_rows, output):
+def describe(ctx, runs, check_rows, output):
     d, s = runs["double"], runs["single"]
     frames = d["q"]["frames"]
     md = (f"**Input.** `tumbler-sim {' '.join(SIM + output)}` twice, with `--set output.precision=double` and "
@@ -112,11 +112,11 @@ def describe(runs, check_rows, output):
            "(Frobenius norm for vectors and tensors).\n\n")
     md += md_table(["field", "max", "rms"], field_rows(s["raw"], d["raw"])) + "\n\n"
     md += scalars(d, s)
-    md += against_noise(d, s)
+    md += against_noise(ctx, d, s)
     return md
 
 
-def against_noise(d, s):
+def against_noise(ctx, d, s):
     """The precision error next to the sampling noise of the same run (cgtool section's norms)."""
     err = cgfields.errors(s["q"], d["q"])
     noise = cgfields.half_window_noise(d["q"])
@@ -129,6 +129,10 @@ def against_noise(d, s):
     md += (f"**What it means.** Storing floats changes the fields by at most {fmt(worst, 2)} of their sampling "
            f"noise here, and the file shrinks to {fmt(s['bytes'] / d['bytes'], 3)} of its size (a paper run: "
            f"13.8 GB with doubles, docs/performance.md, would take about {fmt(13.8 * s['bytes'] / d['bytes'], 2)} GB). ")
+    ctx.decide("output.precision", '"double"', "double", True,
+               f"single precision: {fmt(s['bytes'] / d['bytes'], 3)} of the size, fields changed by at most "
+               f"{fmt(worst, 2)} of their sampling noise; kept double because the file is also the record of the run "
+               "(positions and contact forces for other analyses) and reading is a small part of the CG's time")
     if worst < 1e-2:
         md += ("For a trajectory that is only coarse-grained the data allow `output.precision = \"single\"`. The "
                "default stays `\"double\"`: the file is also the record of the run (positions to compare "

@@ -14,6 +14,7 @@ Needs Debian's python3-numpy, python3-h5py, python3-matplotlib (/usr/bin/python3
 """
 import argparse
 import importlib
+import json
 import os
 import platform
 import re
@@ -27,7 +28,9 @@ sys.path.insert(0, HERE)
 from suite import BenchError, Context  # noqa: E402
 
 # The registry: module names in run order. A new section is a module here plus a line here.
-SECTIONS = ["cg_settings", "precision", "sim_timestep", "sim_flow", "sim_skin", "sim_solver", "sim_scaling"]
+SECTIONS = ["cg_settings", "precision", "sim_timestep", "sim_flow", "sim_skin", "sim_solver", "sim_scaling",
+            "defaults"]
+DECISIONS = "benchmarks/decisions.json"  # under OUT: what each section said about the defaults (ctx.decide)
 
 BEGIN = "<!-- section {name} begin -->"
 END = "<!-- section {name} end -->"
@@ -73,6 +76,14 @@ def kept_sections(path):
     for m in re.finditer(r"<!-- section (\S+) begin -->\n(.*?)<!-- section \1 end -->", text, re.S):
         found[m.group(1)] = m.group(2)
     return found
+
+
+def kept_decisions(path):
+    """The decisions file of an earlier run: section -> {'measured': stamp, 'decisions': [...]}."""
+    if not os.path.exists(path):
+        return {}
+    with open(path) as f:
+        return json.load(f)
 
 
 def run_section(name, ctx, stamp):
@@ -126,6 +137,10 @@ def main():
     kept = kept_sections(md_path) if args.only else {}
     ctx = Context(args.build, args.out, args.quick, args.threads)
     stamp = f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, commit {commit()}"
+    ctx.order = SECTIONS
+    decisions_path = os.path.join(args.out, DECISIONS)
+    ctx.kept_decisions = {n: d for n, d in kept_decisions(decisions_path).items()
+                          if args.only and n in kept and n not in chosen}
     parts = {}
     for name in chosen:
         try:
@@ -140,8 +155,13 @@ def main():
         text = parts.get(name, kept.get(name))
         if text is not None:
             body += BEGIN.format(name=name) + "\n" + text + END.format(name=name) + "\n\n"
+    decisions = dict(ctx.kept_decisions)
+    decisions.update({n: {"measured": stamp, "decisions": ctx.decisions.get(n, [])} for n in parts})
+    with open(decisions_path + ".tmp", "w") as f:
+        json.dump({n: decisions[n] for n in SECTIONS if n in decisions}, f, indent=1, ensure_ascii=False)
     with open(md_path + ".tmp", "w") as f:
         f.write(body.rstrip() + "\n")
+    os.replace(decisions_path + ".tmp", decisions_path)
     os.replace(md_path + ".tmp", md_path)
     ctx.section = None
     ctx.progress(f"wrote {md_path}")

@@ -33,6 +33,7 @@ TITLE = "Simulator: time step against the drum's flowing layer and surface angle
 
 TC = 0.05  # the built-in drum's collision time (contact.collision_time)
 REFERENCE = 200
+DEFAULT_K = 50  # the default Δt = t_c/50
 FULL = dict(ars=[1.0, 2.5], fractions=[10, 20, 30, 50, 100, REFERENCE], radius=8.0, n=None, warmup=40.0,
             window=40.0, frame=0.1, grid=40)
 QUICK = dict(ars=[1.0], fractions=[20, 50, REFERENCE], radius=5.0, n=160, warmup=1.0, window=1.0, frame=0.05,
@@ -221,11 +222,12 @@ def run(ctx):
     axes[-1].set_ylabel("profile error (relative to the surface speed)")
     axes[-1].grid(True, alpha=0.3, which="both")
     axes[-1].legend(fontsize=8)
-    return finish(ctx, md, fig, "flow", "flowing layer against the time step", verdict(p, results, noises))
+    return finish(ctx, md, fig, "flow", "flowing layer against the time step", verdict(ctx, p, results, noises))
 
 
-def verdict(p, results, noises):
+def verdict(ctx, p, results, noises):
     lines = ["\n**What this says about the default Δt = t_c/50.**"]
+    agree = {}  # AR -> the time steps whose flow agrees with the reference within the realisations' spread
     for ar in p["ars"]:
         ref, nz = results[(ar, REFERENCE)], noises[ar]
         ran = [k for k in p["fractions"] if k != REFERENCE and "failed" not in results[(ar, k)]]
@@ -233,13 +235,15 @@ def verdict(p, results, noises):
         lines.append(f" AR {ar:g}: " + "; ".join(f"t_c/{k}: angle {fmt(errs[k]['angle'], 2)}°, profile "
                                                   f"{fmt(errs[k]['profile'], 2)}" for k in ran)
                      + f" (half-window noise: angle {fmt(nz['angle'], 2)}°, profile {fmt(nz['profile'], 2)}).")
-        fine = [k for k in ran if k >= 50]
+        fine = [k for k in ran if k >= DEFAULT_K]
         if len(fine) >= 2:
             a = [abs(errs[k]["angle"]) for k in sorted(fine)]
             if a[-1] >= a[0]:  # a finer step is not closer to the reference
                 lines.append(f" The errors do not fall from t_c/{min(fine)} to t_c/{max(fine)}: what is left is the "
                              "difference between two realisations of the chaotic flow, larger than the half-window "
                              "estimate (slow fluctuations outlast half a window), not the time step's error.")
+        spread = max([abs(errs[j]["angle"]) for j in fine] + [3 * nz["angle"]])
+        agree[ar] = [k for k in ran if abs(errs[k]["angle"]) <= spread]
         stopped = [k for k in p["fractions"] if "failed" in results[(ar, k)]]
         if stopped:
             lines.append(" Stopped by the stability guard: " + ", ".join(f"t_c/{k}" for k in stopped) + ".")
@@ -247,6 +251,19 @@ def verdict(p, results, noises):
         for k in coarse:
             if abs(errs[k]["angle"]) > 3 * max(nz["angle"], max(abs(errs[j]["angle"]) for j in fine) if fine else 0):
                 lines.append(f" At t_c/{k} the flow is visibly different (angle {fmt(errs[k]['angle'], 2)}°).")
-    lines.append(" **The default t_c/50 stands**: at t_c/50 and finer the flow agrees with the reference within the "
-                 "variability between realisations; coarser steps are stopped by the guards or change the flow.")
+    stands = all(DEFAULT_K in agree[ar] for ar in p["ars"])
+    coarsest = {ar: min(agree[ar]) if agree[ar] else None for ar in p["ars"]}
+    finding = ("surface angle within the spread between realisations (the largest error at t_c/50 and finer, or 3× the "
+               "half-window noise) at " + "; ".join(f"AR {ar:g}: " + (", ".join(f"t_c/{k}" for k in sorted(agree[ar]))
+                                                                      or "no step") for ar in p["ars"]))
+    ctx.decide("time.dt", f"t_c/{DEFAULT_K}", DEFAULT_K, stands, finding)
+    if stands:
+        lines.append(f" **The flow supports the default t_c/{DEFAULT_K}**: there the flow agrees with the reference "
+                     "within the variability between realisations (the largest error of t_c/50 and finer steps, or "
+                     "three times the half-window noise); the coarsest step that also does is "
+                     + ", ".join(f"t_c/{coarsest[ar]} at AR {ar:g}" for ar in p["ars"])
+                     + ". Steps coarser than that are stopped by the guards or change the flow.")
+    else:
+        lines.append(f" **The flow at the default t_c/{DEFAULT_K} differs from the reference by more than the "
+                     "variability between realisations**: a smaller default Δt is worth considering.")
     return "".join(lines) + "\n"

@@ -1,8 +1,9 @@
-"""Section: how the step's cost grows with the drum (R = 8, 15, 30 at the paper's fill), 1 and 2
+"""Section: how the step's cost grows with the drum (R = 8, 15, 30, 60 at the paper's fill), 1 and 2
 threads.
 
 Drums at the paper drum's fill (n = 2000 (R/15)² bulk particles, depth 6, AR 1), each filled once
-(insert, settle, rotate 40 time units) by bench-drum and cached, then timed from that state. Two
+(insert, settle, rotate 40 time units; R = 60: settle at most 40, rotate 10, which keeps its fill
+within the hour of make bench) by bench-drum and cached, then timed from that state. Two
 threads are timed only when the machine's other core is idle at the start of the section (measured
 from /proc/stat); otherwise the section says so and reports one thread.
 """
@@ -19,9 +20,11 @@ from suite import Section, fmt, md_table  # noqa: E402
 
 TITLE = "Simulator: cost against drum size and threads"
 
-FULL = dict(radii=[8.0, 15.0, 30.0], warmup=40.0, repeats=2, steps={8.0: 10000, 15.0: 4000, 30.0: 1200},
-            settle_max={30.0: 80.0})
-QUICK = dict(radii=[4.0, 5.0], warmup=1.0, repeats=1, steps={4.0: 200, 5.0: 200}, settle_max={})
+FULL = dict(radii=[8.0, 15.0, 30.0, 60.0], warmup={60.0: 10.0}, repeats=2,
+            steps={8.0: 10000, 15.0: 4000, 30.0: 1200, 60.0: 300}, settle_max={30.0: 80.0, 60.0: 40.0})
+QUICK = dict(radii=[4.0, 5.0], warmup={}, repeats=1, steps={4.0: 200, 5.0: 200}, settle_max={})
+WARMUP = 40.0  # rotation before timing (time units), unless FULL["warmup"] says otherwise for a radius
+QUICK_WARMUP = 1.0
 IDLE_BUSY_CORES = 0.3  # "the other core is idle": less than this many cores busy, sampled over 2 s
 
 
@@ -53,7 +56,8 @@ def run(ctx):
     for R in p["radii"]:
         sets = sim_drums.drum_sets(R, 1.0)
         for th in thread_counts:
-            runs = [sim_drums.time_drum(ctx, sets, p["steps"][R], p["warmup"], threads=th,
+            warmup = p["warmup"].get(R, QUICK_WARMUP if ctx.quick else WARMUP)
+            runs = [sim_drums.time_drum(ctx, sets, p["steps"][R], warmup, threads=th,
                                         settle_max=p["settle_max"].get(R), label=f"R {R:g}, {th} thread(s), repeat {k + 1}")
                     for k in range(p["repeats"])]
             results[(R, th)] = min(runs, key=lambda r: r["ms_per_step"])
@@ -80,8 +84,6 @@ def run(ctx):
                      f"{'the load could not be read' if busy is None else f'{busy:.2f} cores were busy'} at the start "
                      "of the section (other jobs hold the cores), so a 2-thread figure would measure the sharing, not "
                      "the program. docs/performance.md has 2-thread figures of the paper drum from a quiet period."))
-    md.append(f"\nR = 60 ({sim_drums.paper_fill_count(60.0)} bulk particles at this fill) is beyond this run's "
-              "budget (its fill alone would take far longer than the largest drum's above) and is not measured.")
 
     fig, ax = plt.subplots(figsize=(6, 4.2))
     for th in thread_counts:

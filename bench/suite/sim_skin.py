@@ -77,13 +77,13 @@ def run(ctx):
     fig_path = ctx.figure(fig, "skin")
     plt.close(fig)
     md.append(f"\n![skin against cost]({fig_path})\n")
-    md.append(verdict(p, results))
+    md.append(verdict(ctx, p, results))
     return Section(markdown="\n".join(md) + "\n", figures=[fig_path])
 
 
-def verdict(p, results):
+def verdict(ctx, p, results):
     lines = ["\n**Which default this supports.**"]
-    change = []
+    change, findings = [], []
     for ar in ARS:
         if (ar, DEFAULT_SKIN) not in results:
             continue
@@ -94,8 +94,13 @@ def verdict(p, results):
         lines.append(f" AR {ar:g}: the fastest skin is {best:g} ({fmt(t_best)} ms/step), "
                      f"{fmt(100 * gain, 2)} % faster than 0.1 ({fmt(t_def)} ms/step); repeats spread by up to "
                      f"{fmt(100 * noise, 2)} %.")
+        findings.append(f"AR {ar:g}: fastest skin {best:g}, {fmt(100 * gain, 2)} % faster than {DEFAULT_SKIN:g} "
+                        f"(repeats spread {fmt(100 * noise, 2)} %)")
         if gain > max(0.05, noise):
             change.append(f"AR {ar:g}: {best:g}")
+    ctx.decide("time.skin", f"{DEFAULT_SKIN:g}", DEFAULT_SKIN, not change,
+               "; ".join(findings) + ("; a change saves more than 5 % and the noise" if change else
+                                      "; no other skin saves more than 5 % beyond the noise"))
     if change:
         lines.append(f" A skin other than 0.1 saves more than 5 % of a step and more than the noise "
                      f"({'; '.join(change)}): **a change of the default time.skin is worth considering** (measured on "

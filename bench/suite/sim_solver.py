@@ -122,10 +122,10 @@ def run(ctx):
     for ax in axes:
         ax.grid(True, alpha=0.3, which="both")
     axes[1].legend(fontsize=7, ncol=2)
-    return finish(ctx, md, fig, "solver", "solver tolerance against error and time", verdict(p, res, drum))
+    return finish(ctx, md, fig, "solver", "solver tolerance against error and time", verdict(ctx, p, res, drum))
 
 
-def verdict(p, res, drum):
+def verdict(ctx, p, res, drum):
     """Which tolerance and cap the measurements support, in words."""
     starts = ("warm", "cold")
     worst = {t: max(res[(ar, s, t, DEFAULT_CAP)]["max_rel_overlap_error"] for ar in p["ars"] for s in starts)
@@ -153,7 +153,12 @@ def verdict(p, res, drum):
         noise = max(r["spread"] for r in drum.values())
         lines.append(f" In the drum the fastest tolerance is {fastest:g}, {fmt(100 * gain, 2)} % faster than the "
                      f"default (median of the repeats up to {fmt(100 * noise, 2)} % above their best).")
-        if gain > max(0.05, noise) and ok and fastest >= min(ok) and fastest <= max(ok):
+        looser = gain > max(0.05, noise) and ok and min(ok) <= fastest <= max(ok)
+        ctx.decide("contact.solver_tolerance", f"{DEFAULT_TOL:g}", DEFAULT_TOL, not looser,
+                   f"overlap error at {DEFAULT_TOL:g}: {worst[DEFAULT_TOL]:.1e} relative ({worst_abs:.1e} of the "
+                   f"semi-axis, round-off); the drum's fastest tolerance {fastest:g} is {fmt(100 * gain, 2)} % faster "
+                   f"(repeats up to {fmt(100 * noise, 2)} % above their best)")
+        if looser:
             lines.append(f" **A looser default tolerance ({fastest:g}) is worth considering.**")
         else:
             lines.append(" The spheroid–spheroid kernel is a small part of a drum step, so the tolerance moves the "
@@ -170,6 +175,9 @@ def verdict(p, res, drum):
                      f"{DEFAULT_CAP}): " + ", ".join(f"{c}: {n} ({fmt(r, 2)}×)" for c, (n, r) in by_cap.items()) + ".")
         flat = max([min([c for c, (n, r) in by_cap.items() if r < 1.05] or [DEFAULT_CAP]), flat if start != starts[0] else 0])
     failures = sum(r["failures"] for r in res.values())
+    ctx.decide("contact.solver_max_iterations", str(DEFAULT_CAP), DEFAULT_CAP, flat <= DEFAULT_CAP,
+               f"from a cap of {flat} on a solve costs less than 5 % more than at {DEFAULT_CAP}, warm and cold; "
+               f"smaller caps send solves to the slower fallback; {failures} failures at all settings")
     lines.append(f" A cap too small sends solves that Newton would finish to the bracketed fallback, which is "
                  f"slower ({failures} failures at all settings together); from a cap of {flat} on a solve costs less "
                  f"than 5 % more than at {DEFAULT_CAP}, for warm and cold starts alike: **the default "

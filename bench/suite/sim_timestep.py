@@ -126,7 +126,7 @@ def run(ctx):
     if len(ok) < len(fractions):
         md.append("A time step at which the drum stopped has no cost and is left out of the plot (its errors are in "
                   "the tables).\n")
-    md.append(verdict(p, coll, gas, cols, ms_per_tc, ok, cost))
+    md.append(verdict(ctx, p, coll, gas, cols, ms_per_tc, ok, cost))
     return Section(markdown="\n".join(md) + "\n", figures=[fig_path])
 
 
@@ -156,7 +156,7 @@ def plot(ctx, p, coll, gas, cols, ms_per_tc, ok):
     return path
 
 
-def verdict(p, coll, gas, cols, ms_per_tc, ok, cost):
+def verdict(ctx, p, coll, gas, cols, ms_per_tc, ok, cost):
     """What the numbers say about the default Δt = t_c/50 (every figure from this run)."""
     e = min(p["e"])  # the strongest damping is the hardest case (the paper's e = 0.1)
     at = {K: max(worst_over_pairs(coll, e, K, cols, "err_e"), worst_over_pairs(coll, e, K, cols, "err_tc"))
@@ -181,7 +181,14 @@ def verdict(p, coll, gas, cols, ms_per_tc, ok, cost):
                  f"t_c/{DEFAULT_K} and {fmt(impact[fine], 2)} at t_c/{fine}"
                  + (": nearly independent of Δt" if abs(impact[DEFAULT_K] / impact[fine] - 1) < 0.2 else "")
                  + f"; in e that is a relative error of about half ({fmt(impact[fine] / 2, 2)}).")
-    if e_err < impact[fine] / 2:
+    stands = e_err < impact[fine] / 2
+    ctx.decide("time.dt", f"t_c/{DEFAULT_K}", DEFAULT_K, stands,
+               f"collisions at e = {e:g}: worst error in e or t_c {fmt(at[DEFAULT_K], 2)} at t_c/{DEFAULT_K}, "
+               f"{fmt(at[fine], 2)} at t_c/{fine} for {fmt(ms_per_tc[fine] / ms_per_tc[DEFAULT_K], 2)}× the cost; "
+               f"the oblique spheroid impacts' Δt-independent error in e, about {fmt(impact[fine] / 2, 2)}, is "
+               f"{fmt(impact[fine] / 2 / e_err, 2)}× the time step's"
+               + (f"; the drum stopped at t_c/{', t_c/'.join(map(str, stopped))}" if stopped else ""))
+    if stands:
         lines.append(f" At t_c/{DEFAULT_K} the time step's error in e ({fmt(e_err, 2)}) is "
                      f"{fmt(impact[fine] / 2 / e_err, 2)}× below that Δt-independent error of the spheroid contact, so a "
                      f"smaller Δt buys little accuracy in spheroid flows for its cost: **the default Δt = t_c/{DEFAULT_K} "

@@ -26,6 +26,16 @@ class Section:
 
 
 @dataclasses.dataclass
+class Decision:
+    """What a section's measurements say about one default (collected by the `defaults` section)."""
+    setting: str     # the key(s) as the user sets them, e.g. "time.dt" or "grid.nx, grid.nz (tumbler-cg)"
+    default: str     # the default the section measured against, e.g. "t_c/50"
+    value: object    # the same as a number or string, checked against the tools' real defaults
+    supported: bool  # the measurements support keeping the default
+    finding: str     # the figures that decide it, in a sentence or two
+
+
+@dataclasses.dataclass
 class Timed:
     seconds: float
     stdout: str
@@ -43,6 +53,9 @@ class Context:
         self.quick = quick
         self.threads = threads
         self.section = None
+        self.decisions = {}  # section -> [Decision as dict], filled by decide()
+        self.order = []  # the registry's sections in run order (run.py sets it)
+        self.kept_decisions = {}  # section -> {"measured", "decisions"}: sections an --only run keeps
         self.t0 = time.monotonic()
         os.makedirs(self.figure_dir, exist_ok=True)
         os.makedirs(self.cache, exist_ok=True)
@@ -78,6 +91,12 @@ class Context:
         fig.savefig(os.path.join(self.figure_dir, fname), dpi=110, bbox_inches="tight")
         plt.close(fig)
         return f"benchmarks/{fname}"
+
+    def decide(self, setting, default, value, supported, finding):
+        """Record what this section's measurements say about a default (docs/benchmarks.md's
+        "Defaults" section lists every one)."""
+        d = Decision(setting, default, value, bool(supported), finding)
+        self.decisions.setdefault(self.section, []).append(dataclasses.asdict(d))
 
     def scratch(self, *parts):
         """A folder for this section's throw-away outputs (kept in the cache for inspection)."""

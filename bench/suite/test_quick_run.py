@@ -9,6 +9,7 @@ BUILD/bench-cache/suite-quick.
 
     test_quick_run.py BUILD
 """
+import json
 import math
 import os
 import re
@@ -189,7 +190,31 @@ class QuickRun(unittest.TestCase):
             self.assertEqual(n, round(2000 * (R / 15) ** 2), r)  # the paper drum's fill, ∝ R²
             self.assertAlmostEqual(float(r[5]), 1e3 * float(r[4]) / n, delta=0.02 * float(r[5]))
             self.assertIn("settled at t =", r[-1])
-        self.assertIn("R = 60", text)
+
+    # --- the defaults, gathered ---------------------------------------------------------------
+    def test_defaults(self):
+        out = tempfile.mkdtemp(prefix="bench-defaults-")
+        cmd = [sys.executable, os.path.join(HERE, "run.py"), "--build", BUILD, "--out", out, "--quick"]
+        p = subprocess.run(cmd + ["--only", "precision", "--only", "sim_skin", "--only", "defaults"],
+                           capture_output=True, text=True)
+        self.assertEqual(p.returncode, 0, p.stderr[-3000:])
+        with open(os.path.join(out, "benchmarks.md")) as f:
+            text = f.read()
+        section = text[text.index("<!-- section defaults begin -->"):]
+        rows = [r for h, r in tables(section) if "supported by the data" in h][0]
+        self.assertEqual(sorted(r[0] for r in rows), ["`output.precision`", "`time.skin`"])
+        self.assertEqual(sorted(r[2] for r in rows), ["precision", "sim_skin"])  # measured now: no date
+        # A section that measured against a default the tools do not have stops the run (exit 2): the
+        # kept sim_skin verdict is edited to claim the skin was 0.3.
+        path = os.path.join(out, "benchmarks", "decisions.json")
+        with open(path) as f:
+            kept = json.load(f)
+        kept["sim_skin"]["decisions"][0]["value"] = 0.3
+        with open(path, "w") as f:
+            json.dump(kept, f)
+        p = subprocess.run(cmd + ["--only", "defaults"], capture_output=True, text=True)
+        self.assertEqual(p.returncode, 2, p.stderr[-3000:])
+        self.assertIn("time.skin measured against 0.3, but tumbler-sim's default is 0.1", p.stderr)
 
 
 if __name__ == "__main__":
