@@ -85,7 +85,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> sets;
   double warmup = 40.0, skin = -1.0, dt_fraction = -1.0, settle_max = -1.0, solver_tolerance = -1.0;
   double frame_interval = 0.1;
-  std::string trajectory;
+  std::string trajectory, rebuild;
   int threads = 1, solver_cap = -1;
   std::int64_t steps = 2000;
   std::string cache = "build/bench-cache/drum";
@@ -96,6 +96,8 @@ int main(int argc, char** argv) {
   app.add_option("--settle-max", settle_max, "cap on the settle stage (fill.settle_max_time) for the fill");
   app.add_option("--cache", cache, "folder for the filled-drum checkpoints");
   app.add_option("--skin", skin, "Verlet skin of the timed steps (default: the scene's)");
+  app.add_option("--rebuild", rebuild, "list rebuild policy of the timed steps: half_skin or two_largest "
+                 "(time.rebuild; default: the scene's)")->check(CLI::IsMember({"half_skin", "two_largest"}));
   app.add_option("--dt-fraction", dt_fraction, "timed steps use dt = t_c / K (default: the scene's dt)");
   app.add_option("--solver-tolerance", solver_tolerance,
                  "spheroid-spheroid Newton tolerance of the timed steps (default: the scene's)")
@@ -157,6 +159,8 @@ int main(int argc, char** argv) {
 
     Model timed = scene.model;
     if (skin > 0) timed.skin = skin;
+    if (!rebuild.empty())
+      timed.rebuild = rebuild == "two_largest" ? Model::Rebuild::TwoLargest : Model::Rebuild::HalfSkin;
     const double tc = collision_time(scene.model);
     if (dt_fraction > 0) {
       // The simulation's clock is step * dt and the wall's angle follows the clock, so a new dt needs
@@ -199,6 +203,7 @@ int main(int argc, char** argv) {
     j["dt"] = timed.dt;
     j["collision_time"] = tc;
     j["skin"] = timed.skin;
+    j["rebuild"] = timed.rebuild == Model::Rebuild::TwoLargest ? "two_largest" : "half_skin";
     j["contacts"] = contacts / static_cast<double>(steps);
     j["neighbour_list_builds"] = sim.counters().list_builds;
     j["max_overlap"] = sim.counters().max_overlap;

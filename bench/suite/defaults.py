@@ -28,6 +28,7 @@ def simulator_defaults(ctx):
     return {
         "time.dt": round(scene["contact"]["collision_time"] / scene["time"]["dt"]),  # K of t_c/K
         "time.skin": scene["time"]["skin"],
+        "time.rebuild": scene["time"]["rebuild"],
         "contact.solver_tolerance": scene["contact"]["solver_tolerance"],
         "contact.solver_max_iterations": scene["contact"]["solver_max_iterations"],
         "output.precision": scene["output"]["precision"],

@@ -27,7 +27,7 @@ def drum_sets(radius, ar, n=None):
             f"drum.aspect_ratio={ar:g}"]
 
 
-def time_drum(ctx, sets, steps, warmup, threads=None, skin=None, dt_fraction=None, settle_max=None,
+def time_drum(ctx, sets, steps, warmup, threads=None, skin=None, rebuild=None, dt_fraction=None, settle_max=None,
               solver_tolerance=None, trajectory=None, frame_interval=None, label=""):
     """Time `steps` steps of the drum; the fill is cached. Returns bench-drum's JSON with the wall
     time of the whole command added ('command_seconds': the fill too when it was made now)."""
@@ -37,6 +37,8 @@ def time_drum(ctx, sets, steps, warmup, threads=None, skin=None, dt_fraction=Non
         cmd += ["--set", s]
     if skin is not None:
         cmd += ["--skin", f"{skin:g}"]
+    if rebuild is not None:
+        cmd += ["--rebuild", rebuild]
     if dt_fraction is not None:
         cmd += ["--dt-fraction", f"{dt_fraction:g}"]
     if settle_max is not None:

@@ -127,17 +127,24 @@ class QuickRun(unittest.TestCase):
         text, found = self.run_section("sim_skin")
         rows = [(h, r) for h, r in found if "skin (d)" in h][0][1]
         for ar in ("1", "2.5"):
-            mine = [r for r in rows if r[0] == ar]
-            self.assertGreaterEqual(len(mine), 3, ar)
-            skins = [float(r[1].split(" ")[0]) for r in mine]
-            self.assertEqual(skins, sorted(skins))
-            builds = [float(r[4]) for r in mine]
-            # a larger skin is rebuilt later along the same trajectory: never more builds
-            self.assertEqual(builds, sorted(builds, reverse=True), ar)
-            self.assertGreater(builds[0], builds[-1], ar)
-            contacts = [float(r[5]) for r in mine]  # the list holds every touching pair whatever the skin
+            every = [r for r in rows if r[0] == ar]
+            contacts = [float(r[6]) for r in every]  # the list holds every touching pair whatever the setting
             self.assertLess(max(contacts) - min(contacts), 1e-3 * max(contacts), ar)
-            self.assertTrue(all(float(r[2]) > 0 for r in mine))
+            self.assertTrue(all(float(r[3]) > 0 for r in every))
+            builds_of = {}
+            for policy in ("half_skin", "two_largest"):
+                mine = [r for r in every if r[2].split(" ")[0] == policy]
+                self.assertGreaterEqual(len(mine), 3, ar)
+                skins = [float(r[1]) for r in mine]
+                self.assertEqual(skins, sorted(skins))
+                builds = [float(r[5]) for r in mine]
+                # a larger skin is rebuilt later along the same trajectory: never more builds
+                self.assertEqual(builds, sorted(builds, reverse=True), ar)
+                self.assertGreater(builds[0], builds[-1], ar)
+                builds_of[policy] = builds
+            # two_largest rebuilds when half_skin would at the latest
+            for a, b in zip(builds_of["two_largest"], builds_of["half_skin"]):
+                self.assertLessEqual(a, b, ar)
         self.assertIn("Which default this supports", text)
 
     def test_sim_solver(self):
@@ -202,8 +209,8 @@ class QuickRun(unittest.TestCase):
             text = f.read()
         section = text[text.index("<!-- section defaults begin -->"):]
         rows = [r for h, r in tables(section) if "supported by the data" in h][0]
-        self.assertEqual(sorted(r[0] for r in rows), ["`output.precision`", "`time.skin`"])
-        self.assertEqual(sorted(r[2] for r in rows), ["precision", "sim_skin"])  # measured now: no date
+        self.assertEqual(sorted(r[0] for r in rows), ["`output.precision`", "`time.rebuild`", "`time.skin`"])
+        self.assertEqual(sorted(r[2] for r in rows), ["precision", "sim_skin", "sim_skin"])  # measured now: no date
         # A section that measured against a default the tools do not have stops the run (exit 2): the
         # kept sim_skin verdict is edited to claim the skin was 0.3.
         path = os.path.join(out, "benchmarks", "decisions.json")

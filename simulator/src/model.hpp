@@ -119,6 +119,10 @@ struct Model {
   Vec3 gravity = Vec3(0.0, 0.0, -1.0);
   double dt = 1e-3;
   double skin = 0.1;                   // Verlet-list skin, length units
+  // When the list is rebuilt (time.rebuild): HalfSkin as soon as any particle has moved skin/2
+  // since the build; TwoLargest when the two largest displacements add up to more than the skin
+  // (no listed pair can have closed more than that: later, equally safe).
+  enum class Rebuild { HalfSkin, TwoLargest } rebuild = Rebuild::HalfSkin;
   double max_overlap = 0.3;            // an overlap beyond this fraction of the smallest semi-axis
                                        // of the two bodies stops the run as numerically unstable
   SolverSettings solver;

@@ -18,23 +18,51 @@ int farthest_fixed(const Model& model, const State& state) {
   return best;
 }
 
+namespace {
+
+// Squared displacement of bulk particle p since the build (periodic axes: nearest image).
+double moved2(const Domain& d, const State& state, int p) {
+  Vec3 r = state.x[p] - state.x_at_build[p];
+  for (int k = 0; k < 3; ++k)
+    if (d.periodic[k]) r[k] -= (d.hi[k] - d.lo[k]) * std::floor(r[k] / (d.hi[k] - d.lo[k]) + 0.5);
+  return r.squaredNorm();
+}
+
+}  // namespace
+
 bool list_needs_rebuild(const Model& model, const State& state, int farthest) {
   if (!state.list_valid) return true;
-  const double lim2 = 0.25 * model.skin * model.skin;
-  // Fixed particles turn rigidly about the y axis: the one farthest from it moved the most.
-  if (farthest >= 0 && min_image(model.domain, state.x_at_build[farthest], state.x[farthest]).squaredNorm() > lim2)
-    return true;
   const int nb = state.n_bulk;
   const Domain& d = model.domain;
-  int moved = 0;
+  // Fixed particles turn rigidly about the y axis: the one farthest from it moved the most.
+  const double wall2 =
+      farthest >= 0 ? min_image(model.domain, state.x_at_build[farthest], state.x[farthest]).squaredNorm() : 0.0;
+  if (model.rebuild == Model::Rebuild::HalfSkin) {
+    const double lim2 = 0.25 * model.skin * model.skin;
+    if (wall2 > lim2) return true;
+    int moved = 0;
 #pragma omp parallel for reduction(| : moved) schedule(static) if (nb >= kParallelMin)
-  for (int p = 0; p < nb; ++p) {
-    Vec3 r = state.x[p] - state.x_at_build[p];
-    for (int k = 0; k < 3; ++k)
-      if (d.periodic[k]) r[k] -= (d.hi[k] - d.lo[k]) * std::floor(r[k] / (d.hi[k] - d.lo[k]) + 0.5);
-    moved |= r.squaredNorm() > lim2;
+    for (int p = 0; p < nb; ++p) moved |= moved2(d, state, p) > lim2;
+    return moved != 0;
   }
-  return moved != 0;
+  // TwoLargest: a bulk-bulk pair closed by at most d1 + d2, a bulk-fixed one by at most d1 + d_wall.
+  double first = 0.0, second = 0.0;  // the two largest squared bulk displacements
+#pragma omp parallel if (nb >= kParallelMin)
+  {
+    double f = 0.0, s = 0.0;
+#pragma omp for schedule(static) nowait
+    for (int p = 0; p < nb; ++p) {
+      const double m = moved2(d, state, p);
+      if (m > f) s = f, f = m;
+      else if (m > s) s = m;
+    }
+#pragma omp critical(tumbler_rebuild_top2)
+    {
+      if (f > first) second = std::max(first, s), first = f;
+      else second = std::max(second, f);
+    }
+  }
+  return std::sqrt(first) + std::sqrt(std::max(second, wall2)) > model.skin;
 }
 
 namespace {
@@ -71,16 +99,27 @@ Grid make_grid(const Domain& d, double cell) {
   return g;
 }
 
+// The new list (sorted by (i, j)) takes each old pair's history where both lists hold the pair.
+// An old pair still in contact that the new list lacks (its bodies separated by more than the
+// skin within the step, which a skin below the step's relative displacement allows) is kept, so
+// that its opening step is integrated like any other.
 void carry_history(const std::vector<Pair>& old_pairs, std::vector<Pair>& pairs) {
+  auto before = [](const Pair& a, const Pair& b) { return a.i < b.i || (a.i == b.i && a.j < b.j); };
+  std::vector<Pair> kept;  // old contacts the new list lacks, in (i, j) order
   std::size_t o = 0;
   for (Pair& p : pairs) {
-    while (o < old_pairs.size() &&
-           (old_pairs[o].i < p.i || (old_pairs[o].i == p.i && old_pairs[o].j < p.j)))
-      ++o;
+    for (; o < old_pairs.size() && before(old_pairs[o], p); ++o)
+      if (old_pairs[o].in_contact) kept.push_back(old_pairs[o]);
     if (o < old_pairs.size() && old_pairs[o].i == p.i && old_pairs[o].j == p.j) {
-      p = old_pairs[o];  // same i and j: the whole history (spring, forces, warm start)
+      p = old_pairs[o++];  // same i and j: the whole history (spring, forces, warm start)
     }
   }
+  for (; o < old_pairs.size(); ++o)
+    if (old_pairs[o].in_contact) kept.push_back(old_pairs[o]);
+  if (kept.empty()) return;
+  std::vector<Pair> merged(pairs.size() + kept.size());
+  std::merge(pairs.begin(), pairs.end(), kept.begin(), kept.end(), merged.begin(), before);
+  pairs.swap(merged);
 }
 
 }  // namespace

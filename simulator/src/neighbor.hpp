@@ -32,7 +32,10 @@ struct NeighborStats {
 // The fixed particle farthest from the wall's rotation axis (-1 if none): when the wall turns,
 // it moves the most, so it alone stands for all fixed particles in list_needs_rebuild.
 int farthest_fixed(const Model& model, const State& state);
-// True when some particle moved more than skin/2 since the last build (or no list exists).
+// True when the list may miss a pair (or no list exists): under Model::Rebuild::HalfSkin when some
+// particle moved more than skin/2 since the last build, under TwoLargest when the two largest
+// displacements (the fixed particles counted once, as they never pair with each other) add up to
+// more than the skin.
 bool list_needs_rebuild(const Model& model, const State& state, int farthest_fixed);
 // Rebuild state.pairs (sorted by (i, j)), carrying history over; records x_at_build.
 void build_list(const Model& model, State& state);

@@ -57,7 +57,7 @@ const std::vector<SectionSchema>& schema() {
       {"contact", Form::Table, Scope::Both,
        {"restitution", "collision_time", "friction", "wall_friction", "tangential_stiffness",
         "tangential_damping", "reference_mass", "solver_tolerance", "solver_max_iterations"}},
-      {"time", Form::Table, Scope::Both, {"dt", "skin", "max_overlap"}},
+      {"time", Form::Table, Scope::Both, {"dt", "skin", "rebuild", "max_overlap"}},
       {"gravity", Form::Table, Scope::Both, {"g"}},
       {"output", Form::Table, Scope::Both,
        {"interval", "contacts", "precision", "checkpoint_interval", "progress_interval"}},
@@ -302,6 +302,7 @@ struct Common {
   double ref_mass = 1.0;
   SolverSettings solver;
   double dt = 1e-3, skin = 0.1, max_overlap = 0.3;
+  std::string rebuild = "half_skin";
   Vec3 g = Vec3(0.0, 0.0, -1.0);
   double interval = 0.01;
   bool contacts = true;
@@ -330,6 +331,7 @@ void read_time_output(const Reader& time, const Reader& out, Common& c) {
   c.dt = time.real("dt", c.tc / 50,
                    Range{0.0, dt_max, true, false, {}, "collision_time/5 = " + fmt(dt_max)});
   c.skin = time.real("skin", 0.1, positive());
+  c.rebuild = time.text("rebuild", "half_skin", {"half_skin", "two_largest"});
   c.max_overlap = time.real("max_overlap", 0.3, Range{0.0, 1.0, true, false, {}, {}});
   c.interval = out.real("interval", 0.01, Range{c.dt, kInf, false, false, "dt = " + fmt(c.dt), {}});
   c.contacts = out.boolean("contacts", true);
@@ -371,6 +373,7 @@ void write_common(const Common& c, Writer& w) {
   w.section("time");
   w.key("dt", c.dt);
   w.key("skin", c.skin);
+  w.key("rebuild", c.rebuild);
   w.key("max_overlap", c.max_overlap);
   w.section("gravity");
   w.key("g", c.g);
@@ -746,6 +749,7 @@ Scene parse_scene(const std::string& toml_text, const std::string& origin, const
 
   m.dt = c.dt;
   m.skin = c.skin;
+  m.rebuild = c.rebuild == "two_largest" ? Model::Rebuild::TwoLargest : Model::Rebuild::HalfSkin;
   m.max_overlap = c.max_overlap;
   m.solver = c.solver;
   m.laws = make_laws(c, m.species);

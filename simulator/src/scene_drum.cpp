@@ -189,6 +189,7 @@ solver_max_iterations = 40   # Newton iterations before the bracketed fallback
 [time]
 # dt = 0.001                 # default: collision_time / 50
 skin = 0.1                   # Verlet-list skin
+rebuild = "half_skin"        # list rebuilt when a particle moved skin/2 ("two_largest": two moves add to skin)
 
 [gravity]
 g = [0.0, 0.0, -1.0]

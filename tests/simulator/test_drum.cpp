@@ -161,3 +161,37 @@ TEST(Drum, SettlesThenTurnsTheWallRigidly) {
   for (int p = 0; p < s.n_bulk; ++p) xc += s.x[p].x();
   EXPECT_LT(xc / s.n_bulk, -0.1);
 }
+
+// The list's skin and rebuild policy change when the list is rebuilt, never the pairs that touch:
+// the pouring and settling drum (spheres only, whose contacts carry no solver warm start that list
+// membership could change) ends bit-identical under half_skin, two_largest and a skin so thin that
+// the list is rebuilt at every step (a reference that cannot miss a pair; it needs the contacts
+// that separate by more than the skin within a step kept to their opening step, which the list
+// once dropped). two_largest never rebuilds more often than half_skin.
+TEST(Drum, RebuildPoliciesKeepEveryTouchingPair) {
+  auto run = [](const std::string& rebuild, const std::string& skin) {
+    const Scene sc = parse_scene(builtin_drum_toml(), "<builtin:drum>",
+                                 {{"drum.radius", "6"}, {"drum.n_spheres", "80"}, {"drum.n_spheroids", "80"},
+                                  {"time.rebuild", rebuild}, {"time.skin", skin}});
+    Simulation sim(sc.model, sc.initial);
+    sim.advance_stage();
+    for (int k = 0; k < 3000; ++k) {
+      sim.step();
+      sim.advance_stage();
+    }
+    return std::make_pair(sim.state().x, sim.counters().list_builds);
+  };
+  const auto [x_half, builds_half] = run("half_skin", "0.1");
+  const auto [x_two, builds_two] = run("two_largest", "0.1");
+  const auto [x_ref, builds_ref] = run("half_skin", "1e-7");
+  ASSERT_EQ(x_half.size(), x_ref.size());
+  for (std::size_t p = 0; p < x_ref.size(); ++p) {
+    EXPECT_EQ(x_half[p], x_ref[p]) << "particle " << p;
+    EXPECT_EQ(x_two[p], x_ref[p]) << "particle " << p;
+  }
+  EXPECT_GT(builds_ref, 2500);  // the reference rebuilds at nearly every step
+  EXPECT_LE(builds_two, builds_half);
+  std::printf("list builds in 3000 steps: half_skin %lld, two_largest %lld, skin 1e-7 %lld\n",
+              static_cast<long long>(builds_half), static_cast<long long>(builds_two),
+              static_cast<long long>(builds_ref));
+}
