@@ -24,7 +24,7 @@ FULL = dict(
     sim=["--ar", "2.5", "--set", "drum.radius=6", "--set", "drum.n_spheres=160", "--set", "drum.n_spheroids=160",
          "--set", "drum.rotations=0.5", "--set", "drum.output_rotations=1.5"],
     dt_out=[0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0],
-    grids=[20, 30, 40, 60, 80, 120],
+    grids=[20, 24, 30, 40, 60, 80, 120],  # 24²: the paper drum's Δx/c = 0.5 on this 12 d square
     widths=[0.5, 0.75, 1.0, 1.5, 2.0],
     sweep_stride=10,      # grid and width sweeps: every 10th frame (Δt_out = 0.1)
     width_grid=80,        # width sweep grid: Δx = 0.15, c/Δx = 3.3 at the smallest width
@@ -35,6 +35,7 @@ QUICK = dict(
     dt_out=[0.01, 0.1], grids=[20, 40], widths=[0.5, 1.0], sweep_stride=1, width_grid=40,
 )
 BASE = {"grid": 60, "width": 1.0, "kernel": "lucy"}   # cgtool's and pipeline/cg.toml's defaults
+PAPER_RADIUS = 15.0                                   # the paper drum's R: its grid spans [−R, R]²
 DT_FRAME = 0.01                                       # output.interval of the simulation
 
 
@@ -313,47 +314,52 @@ def stride_defaults(ctx, strides, sim_seconds):
 
 
 def grid_defaults(ctx, grids, L):
+    """The rule: the grid that has the paper drum's Δx/c (60² over [−15, 15]², c = 1: 0.5) must keep
+    every field's error below half its half-window noise."""
     ref = grids[-1]
-    g60 = find(grids, "grid.nx", 60)
+    name = lambda r: r["label"].split()[0]  # noqa: E731
+    passes = lambda r: all(r["err"][f"rms_{n}"] <= 0.5 * r["noise"][f"rms_{n}"] for n in FIELDS)  # noqa: E731
+    paper_dx = 2 * PAPER_RADIUS / BASE["grid"]
     md = ("- **Grid.** The values of φ, σ and Φ_g at a point do not depend on the grid; Φ_k (a finite difference "
-          "of σ_n^k), the flowing layer, the means and S do. ")
-    if g60:
-        e = g60["err"]
-        md += (f"On 60² here (Δx/c = {fmt(L / 60, 2)}) the error against {ref['label'].split()[0]} is Φ_k "
-               f"{fmt(e['rms_Phi_k'], 2)}, ⟨Φ_k⟩ {fmt(e['mean_Phi_k'], 2)}, ⟨Φ_g⟩ {fmt(e['mean_Phi_g'], 2)}, S "
+          "of σ_n^k), the flowing layer, the means and S do. The grid spans [−R, R]², so what transfers between "
+          f"drums is Δx/c: the paper drum's default, {BASE['grid']}² over [−{PAPER_RADIUS:g}, {PAPER_RADIUS:g}]², has "
+          f"Δx/c = {fmt(paper_dx, 2)}. ")
+    eq = [r for r in grids[:-1] if abs(L / r["sets"]["grid.nx"] - paper_dx) < 1e-6 * paper_dx]
+    good = [r for r in grids[:-1] if passes(r)]
+    coarsest = max(good, key=lambda r: L / r["sets"]["grid.nx"]) if good else None
+    if coarsest:
+        md += (f"The coarsest grid here whose error stays below half the noise in every field is {name(coarsest)} "
+               f"(Δx/c = {fmt(L / coarsest['sets']['grid.nx'], 2)}). ")
+    if eq:
+        r = eq[0]
+        e, nz = r["err"], r["noise"]
+        ok = passes(r)
+        errs = ", ".join(f"{LABEL[n]} {fmt(e[f'rms_{n}'], 2)} ({fmt(nz[f'rms_{n}'], 2)})" for n in FIELDS)
+        md += (f"At the paper drum's Δx/c, {name(r)} here, the errors against {name(ref)} are {errs} (half-window "
+               f"noise in brackets), ⟨Φ_k⟩ {fmt(e['mean_Phi_k'], 2)}, ⟨Φ_g⟩ {fmt(e['mean_Phi_g'], 2)}, S "
                f"{fmt(e['S'], 2)}. ")
-    ratio = {r["label"].split()[0]: L / r["sets"]["grid.nx"] for r in grids}
-    near = sorted(grids[:-1], key=lambda r: abs(L / r["sets"]["grid.nx"] - 0.5))[:2]
-    if near:
-        md += ("The paper drum's default, 60² over [−15, 15]², has Δx/c = 0.5; here that lies near "
-               + " and ".join(f"{r['label'].split()[0]} (Δx/c = {fmt(ratio[r['label'].split()[0]], 2)}: Φ_k "
-                              f"{fmt(r['err']['rms_Phi_k'], 2)}, ⟨Φ_k⟩ {fmt(r['err']['mean_Phi_k'], 2)}, ⟨Φ_g⟩ "
-                              f"{fmt(r['err']['mean_Phi_g'], 2)})" for r in near)
-               + f", against a half-window noise of Φ_k {fmt(ref['noise']['rms_Phi_k'], 2)}. ")
-    good = [r for r in grids[:-1] if all(r["err"][f"rms_{n}"] <= 0.5 * r["noise"][f"rms_{n}"] for n in FIELDS)]
-    if good:
-        coarsest = min(good, key=lambda r: r["sets"]["grid.nx"])
-        dx_c = L / coarsest["sets"]["grid.nx"]
-        ctx.decide("grid.nx, grid.nz", f"{BASE['grid']}² over [−R, R]² (Δx = c/2 at R = 15)", BASE["grid"], dx_c >= 0.5,
-                   f"the coarsest grid with every field's error below half its noise has Δx/c = {fmt(dx_c, 2)} "
-                   f"({coarsest['label'].split()[0]} on this R = {fmt(L / 2, 2)} drum)"
-                   + (f"; Φ_k on 60² is off by {fmt(g60['err']['rms_Phi_k'], 2)}" if g60 else ""))
-        md += (f"The coarsest grid whose error stays below half the noise in every field is "
-               f"{coarsest['label'].split()[0]} (Δx/c = {fmt(dx_c, 2)}). ")
-        if dx_c < 0.5:
-            n_paper = int(np.ceil(30.0 / dx_c / 10.0) * 10)
-            md += (f"**The data say pipeline/cg.toml's grid should be finer for the paper drum**: Δx ≤ {fmt(dx_c, 2)} c "
-                   f"is about {n_paper}² over [−15, 15]², instead of 60² (Δx = c/2); the CG time here grew from "
-                   f"{fmt(g60['seconds'] if g60 else float('nan'), 3)} s at 60² to {fmt(ref['seconds'], 3)} s at "
-                   f"{ref['label'].split()[0]}. The default is left as it is (60², the paper's, design.md §5) for "
-                   "comparison with the paper; a paper-size check of this Δx/c rule is still to be made.\n")
+        ctx.decide("grid.nx, grid.nz", f"{BASE['grid']}² over [−R, R]² (Δx/c = {fmt(paper_dx, 2)} at R = "
+                   f"{PAPER_RADIUS:g})", BASE["grid"], ok,
+                   f"at Δx/c = {fmt(paper_dx, 2)} ({name(r)} on this R = {fmt(L / 2, 2)} drum) Φ_k is off by "
+                   f"{fmt(e['rms_Phi_k'], 2)} against a noise of {fmt(nz['rms_Phi_k'], 2)}, every field "
+                   + ("below" if ok else "not below") + " half its noise; the coarsest grid that passes has Δx/c = "
+                   + (fmt(L / coarsest["sets"]["grid.nx"], 2) if coarsest else "–"))
+        if ok:
+            md += (f"Every field's error is below half its noise there: **default {BASE['grid']}² (the paper's, "
+                   "design.md §5) stands** for the paper drum. Φ_k carries the grid's error, which finer grids "
+                   "keep lowering; docs/results.md repeats this check on the paper-scale AR 2.5 run and says when "
+                   "to use a finer grid.\n")
         else:
-            md += "**Default 60² (the paper's, design.md §5): unchanged**, it is fine enough by this measure.\n"
+            md += (f"Some field's error is not below half its noise there: **the data say the paper drum's grid "
+                   f"should be finer than {BASE['grid']}²** (Δx/c ≤ "
+                   + (fmt(L / coarsest["sets"]["grid.nx"], 2) if coarsest else "that of the reference") + ").\n")
     else:
-        ctx.decide("grid.nx, grid.nz", f"{BASE['grid']}² over [−R, R]²", BASE["grid"], False,
-                   "no grid coarser than the reference keeps every field's error below half its noise")
-        md += ("No grid coarser than the reference keeps every field's error below half its noise. "
-               "**Default 60² (the paper's): unchanged**, but finer grids are worth their cost.\n")
+        ok = bool(coarsest) and L / coarsest["sets"]["grid.nx"] >= paper_dx
+        ctx.decide("grid.nx, grid.nz", f"{BASE['grid']}² over [−R, R]²", BASE["grid"], ok,
+                   f"no grid of this sweep has the paper drum's Δx/c = {fmt(paper_dx, 2)}; the coarsest that "
+                   "passes has Δx/c = " + (fmt(L / coarsest["sets"]["grid.nx"], 2) if coarsest else "–"))
+        md += (f"No grid of this sweep has Δx/c = {fmt(paper_dx, 2)}: **default {BASE['grid']}² "
+               + ("stands** by the coarsest grid that passes.\n" if ok else "is not confirmed by this sweep**.\n"))
     return md
 
 

@@ -242,8 +242,12 @@ def verdict(ctx, p, results, noises):
                 lines.append(f" The errors do not fall from t_c/{min(fine)} to t_c/{max(fine)}: what is left is the "
                              "difference between two realisations of the chaotic flow, larger than the half-window "
                              "estimate (slow fluctuations outlast half a window), not the time step's error.")
-        spread = max([abs(errs[j]["angle"]) for j in fine] + [3 * nz["angle"]])
-        agree[ar] = [k for k in ran if abs(errs[k]["angle"]) <= spread]
+        # A step agrees when its error is within the spread between realisations: the largest error
+        # of the other steps at t_c/50 and finer (they differ from the reference by that realisation
+        # noise alone), or three times the half-window noise, whichever is larger.
+        def spread(k):
+            return max([abs(errs[j]["angle"]) for j in fine if j != k] + [3 * nz["angle"]])
+        agree[ar] = [k for k in ran if abs(errs[k]["angle"]) <= spread(k)]
         stopped = [k for k in p["fractions"] if "failed" in results[(ar, k)]]
         if stopped:
             lines.append(" Stopped by the stability guard: " + ", ".join(f"t_c/{k}" for k in stopped) + ".")
@@ -253,14 +257,14 @@ def verdict(ctx, p, results, noises):
                 lines.append(f" At t_c/{k} the flow is visibly different (angle {fmt(errs[k]['angle'], 2)}°).")
     stands = all(DEFAULT_K in agree[ar] for ar in p["ars"])
     coarsest = {ar: min(agree[ar]) if agree[ar] else None for ar in p["ars"]}
-    finding = ("surface angle within the spread between realisations (the largest error at t_c/50 and finer, or 3× the "
-               "half-window noise) at " + "; ".join(f"AR {ar:g}: " + (", ".join(f"t_c/{k}" for k in sorted(agree[ar]))
+    finding = ("surface angle within the spread between realisations (the largest error of the other steps at t_c/50 "
+               "and finer, or 3× the half-window noise) at " + "; ".join(f"AR {ar:g}: " + (", ".join(f"t_c/{k}" for k in sorted(agree[ar]))
                                                                       or "no step") for ar in p["ars"]))
     ctx.decide("time.dt", f"t_c/{DEFAULT_K}", DEFAULT_K, stands, finding)
     if stands:
         lines.append(f" **The flow supports the default t_c/{DEFAULT_K}**: there the flow agrees with the reference "
-                     "within the variability between realisations (the largest error of t_c/50 and finer steps, or "
-                     "three times the half-window noise); the coarsest step that also does is "
+                     "within the variability between realisations (the largest error of the other steps at t_c/50 "
+                     "and finer, or three times the half-window noise); the coarsest step that also does is "
                      + ", ".join(f"t_c/{coarsest[ar]} at AR {ar:g}" for ar in p["ars"])
                      + ". Steps coarser than that are stopped by the guards or change the flow.")
     else:

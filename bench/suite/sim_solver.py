@@ -23,6 +23,7 @@ from suite import BenchError, finish, fmt, md_table  # noqa: E402
 TITLE = "Simulator: contact-solver tolerance and iteration cap against error and time"
 
 DEFAULT_TOL, DEFAULT_CAP = 1e-8, 40
+ACCURACY = 1e-9  # issue 3: the kernels agree with the brute-force reference to 1e-9
 FULL = dict(ars=[0.1, 0.5, 2.5, 4.0], tols=[1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-8, 1e-10, 1e-12],
             caps=[2, 3, 5, 10, 40], poses=4000, repeats=3,
             drum=dict(radius=8.0, n=None, warmup=40.0, steps=3000, repeats=3, tols=[1e-3, 1e-4, 1e-6, 1e-8, 1e-12]))
@@ -139,31 +140,47 @@ def verdict(ctx, p, res, drum):
                      "smaller semi-axis, round-off of the terms of order one that δ is the difference of, which the "
                      "smallest overlaps (1e-4 of the semi-axis) turn into a large relative error. Tighter tolerances "
                      "cannot remove it.")
-    # the time step's own error in e at t_c/50 is ~1e-3 (sim_timestep): an overlap error 1000 times smaller is
-    # invisible in any result
-    ok = [t for t in p["tols"] if worst[t] < 1e-6
-          and all(res[(ar, s, t, DEFAULT_CAP)]["failures"] == 0 for ar in p["ars"] for s in starts)]
-    if ok:
-        loose = max(ok)
-        lines.append(f" The loosest tolerance whose overlap error stays below 1e-6 (a thousandth of the time step's "
-                     f"error in e at t_c/50) at every AR and start is {loose:g} ({worst[loose]:.1e}).")
+    # The rule: the kernels are held to issue 3's accuracy, 1e-9 against the brute-force reference in
+    # overlap (of the smaller semi-axis: a relative error is round-off for the smallest overlaps),
+    # normal and contact point, at every AR and start and with no failure. Of the tolerances that
+    # keep it, the loosest is the candidate; it replaces the default only if it makes the drum faster
+    # by more than 5 % and more than the repeats' noise.
+    def accurate(t):
+        rs = [res[(ar, s, t, DEFAULT_CAP)] for ar in p["ars"] for s in starts]
+        return all(r["max_overlap_error_of_semi_axis"] <= ACCURACY and r["max_normal_error"] <= ACCURACY
+                   and r["max_point_error"] <= ACCURACY and r["failures"] == 0 for r in rs)
+    ok = [t for t in p["tols"] if accurate(t)]
+    loose = max(ok) if ok else None
+    if loose is not None:
+        lines.append(f" The loosest tolerance that keeps the kernels within {ACCURACY:g} of the reference in overlap "
+                     f"(of the semi-axis), normal and contact point, at every AR and start (issue 3's accuracy), is "
+                     f"{loose:g}.")
+    else:
+        lines.append(f" No tolerance keeps the kernels within {ACCURACY:g} of the reference at every AR and start.")
     if DEFAULT_TOL in drum:
         fastest = min(drum, key=lambda t: drum[t]["ms_per_step"])
-        gain = 1 - drum[fastest]["ms_per_step"] / drum[DEFAULT_TOL]["ms_per_step"]
         noise = max(r["spread"] for r in drum.values())
-        lines.append(f" In the drum the fastest tolerance is {fastest:g}, {fmt(100 * gain, 2)} % faster than the "
-                     f"default (median of the repeats up to {fmt(100 * noise, 2)} % above their best).")
-        looser = gain > max(0.05, noise) and ok and min(ok) <= fastest <= max(ok)
-        ctx.decide("contact.solver_tolerance", f"{DEFAULT_TOL:g}", DEFAULT_TOL, not looser,
-                   f"overlap error at {DEFAULT_TOL:g}: {worst[DEFAULT_TOL]:.1e} relative ({worst_abs:.1e} of the "
-                   f"semi-axis, round-off); the drum's fastest tolerance {fastest:g} is {fmt(100 * gain, 2)} % faster "
-                   f"(repeats up to {fmt(100 * noise, 2)} % above their best)")
+        lines.append(f" In the drum the fastest tolerance is {fastest:g}, "
+                     f"{fmt(100 * (1 - drum[fastest]['ms_per_step'] / drum[DEFAULT_TOL]['ms_per_step']), 2)} % faster "
+                     f"than the default (median of the repeats up to {fmt(100 * noise, 2)} % above their best).")
+        gain = 1 - drum[loose]["ms_per_step"] / drum[DEFAULT_TOL]["ms_per_step"] if loose in drum else 0.0
+        looser = loose is not None and loose > DEFAULT_TOL and gain > max(0.05, noise)
+        ctx.decide("contact.solver_tolerance", f"{DEFAULT_TOL:g}", DEFAULT_TOL,
+                   not looser and loose is not None and loose >= DEFAULT_TOL,
+                   f"the loosest tolerance within {ACCURACY:g} of the reference (overlap of the semi-axis, normal, "
+                   f"point; issue 3) is {loose:g}" + (f", {fmt(100 * gain, 2)} % faster in the drum than the default "
+                                                      f"(repeats up to {fmt(100 * noise, 2)} % above their best)"
+                                                      if loose in drum and loose != DEFAULT_TOL else "")
+                   + f"; at the default the overlap error is {worst_abs:.1e} of the semi-axis (round-off)")
         if looser:
-            lines.append(f" **A looser default tolerance ({fastest:g}) is worth considering.**")
+            lines.append(f" At {loose:g} the drum is {fmt(100 * gain, 2)} % faster: **a looser default tolerance "
+                         f"({loose:g}) is worth considering.**")
+        elif loose is not None and loose < DEFAULT_TOL:
+            lines.append(f" **The default {DEFAULT_TOL:g} is looser than that accuracy allows.**")
         else:
-            lines.append(" The spheroid–spheroid kernel is a small part of a drum step, so the tolerance moves the "
-                         "step by no more than 5 % or the noise: **the default contact.solver_tolerance = "
-                         f"{DEFAULT_TOL:g} stands**; its accuracy costs next to nothing.")
+            lines.append(" A tolerance as loose as that accuracy allows moves the drum's step by no more than 5 % or "
+                         "the noise, and looser ones give up the kernels' accuracy for the rest: **the default "
+                         f"contact.solver_tolerance = {DEFAULT_TOL:g} stands**.")
     calls = len(p["ars"]) * p["poses"]
     flat = DEFAULT_CAP
     for start in starts:

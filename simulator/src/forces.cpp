@@ -94,15 +94,17 @@ bool pair_geometry_at(const State& state, double model_dt, const SolverSettings&
   }
 }
 
-// The relative normal speed (> 0 approaching) the normal dashpot sees at t_{n+1} on the steps a
-// contact closes or opens (touching contacts are made implicit by accumulate()). Velocity
-// Verlet gives u_{n+1} = u_n + dt/2 (alpha_n + alpha_{n+1}) for the contact points' relative
-// normal velocity u and acceleration alpha. Of alpha_{n+1}, the pair's own force is taken at
-// t_{n+1} (its elastic part is known, its dashpot -gamma_n u_{n+1} implicitly), the other forces
-// on the two bodies as they were at t_n. The pair's own dashpot is then stable for any stiffness
-// and lever arm (an explicit predictor is not: for thin discs, whose rim contacts act through
-// lever arms of the disc radius, the Adams-Bashforth predictor went unstable at t_c/50), and a
-// binary collision is integrated to second order. docs/contact-model.md has the derivation.
+// The relative normal speed (> 0 approaching) the normal dashpot sees at t_{n+1} on the step a
+// contact closes (touching contacts are made implicit by accumulate()). Velocity Verlet gives
+// u_{n+1} = u_n + dt/2 (alpha_n + alpha_{n+1}) for the contact points' relative normal velocity u
+// and acceleration alpha. Of alpha_{n+1}, the pair's own force is taken at t_{n+1} (its elastic
+// part is known, its dashpot -gamma_n u_{n+1} implicitly), the other forces on the two bodies as
+// they were at t_n. The pair's own dashpot is then stable for any stiffness and lever arm (an
+// explicit predictor is not: for thin discs, whose rim contacts act through lever arms of the
+// disc radius, the Adams-Bashforth predictor went unstable at t_c/50). This takes the whole
+// closing kick as the pair's where only the part after the touch is; taking only that part
+// (with or without the force at the touch) measured worse in e at e = 0.1, t_c/50 (3.8e-3 and
+// 2.0e-3 against 1.3e-3). docs/contact-model.md has the derivation.
 //
 // w is the pair's inverse effective mass along n: the relative normal acceleration of the contact
 // points per unit normal force on i, from the translation and rotation of both bodies (fixed
@@ -181,12 +183,24 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         out.damp_n[k] = kappa * law.gamma_n;
         out.damp_t[k] = kappa * law.gamma_t;
       };
-      // On the steps a contact closes or opens, only part of the kick is the contact's, and the
-      // normal dashpot sees the pair's own implicit prediction instead (dashpot_normal_speed, as
-      // a touching pair alone would be kicked), held fixed in the kick (no damping matrix).
-      auto changing_velocity = [&](double elastic_n) {
+      // On the step a contact closes, only part of the kick is the contact's, and the normal
+      // dashpot sees the pair's own implicit prediction instead (dashpot_normal_speed), held
+      // fixed in the kick (no damping matrix).
+      auto closing_velocity = [&](double elastic_n) {
         RelativeVelocity rv = dashpot_velocity();
         rv.vn = dashpot_normal_speed<T>(model, state, pr, law, g.n, bi, bj, drift.vn, elastic_n);
+        return rv;
+      };
+      // The contact points' relative velocity at t_n + s dt, where the contact begins or ends
+      // within the step: the drift velocity (the step's mean) moved by the accelerations at t_n.
+      auto velocity_at = [&](double s) {
+        const bool j_free = j < state.n_bulk;
+        const RelativeVelocity acc =
+            relative_velocity(g.n, state.a[i], state.alpha[i], bi, j_free ? state.a[j] : Vec3::Zero(),
+                              j_free ? state.alpha[j] : Vec3::Zero(), bj);
+        RelativeVelocity rv = drift;
+        rv.vn += (s - 0.5) * dt * acc.vn;
+        rv.vt += (s - 0.5) * dt * acc.vt;
         return rv;
       };
 
@@ -197,8 +211,15 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         const double inside = pr.in_contact ? 1.0 : inside_fraction(g.delta, ddelta);
         project_spring(pr.xi, g.n);
         pr.xi += drift.vt * (dt * inside);
+        // The force at the touch (only on the step the contact closes): springs 0, the dashpots
+        // at the velocity of that instant.
+        Vec3 xi_touch = Vec3::Zero();
+        const ContactForce f_touch = pr.in_contact ? ContactForce{}
+                                                   : contact_force(law, 0.0, g.n, velocity_at(1.0 - inside), xi_touch);
         const ContactForce f = contact_force(law, g.delta, g.n,
-                                             pr.in_contact ? dashpot_velocity() : changing_velocity(-law.kn * g.delta), pr.xi);
+                                             pr.in_contact ? dashpot_velocity()
+                                                           : closing_velocity(-law.kn * g.delta),
+                                             pr.xi);
         out.f_open[k] = f.total();
         out.b_i[k] = bi;
         out.b_j[k] = bj;
@@ -206,10 +227,13 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
           out.state[k] = kTouching;
           set_damping();
         } else {
-          // Just closed: the force ran from 0 at the touch to f over the last `inside` of the step;
-          // the trapezoid over that part, as the closing half of the step's kick (the elastic part
-          // rises linearly from 0, the dashpot jumps in and is taken as constant).
-          out.f_close[k] = inside * f.elastic + 2.0 * inside * f.rest;
+          // Just closed: over the last `inside` of the step the force ran from its value at the
+          // touch to f; the trapezoid over that part is the closing half of the step's kick. At
+          // the touch the springs are 0 and the dashpots see the velocity of that instant, so the
+          // dashpot jumps in there at its largest (taking it as constant at its end value, as
+          // until 2026-12-13, undershoots the impulse by (gamma dt / m)^2 / 2 of the approach
+          // speed; docs/contact-model.md).
+          out.f_close[k] = inside * (f.total() + f_touch.rest);
           out.state[k] = kClosed;
         }
         pr.f_prev = f.total();
@@ -221,13 +245,13 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         max_overlap = std::max(max_overlap, rel);
         if (rel > my_worst) my_worst = rel, my_pair = static_cast<long>(k);
       } else if (pr.in_contact) {
-        // Just opened: the force ran from f_prev to its value at delta = 0 (the dashpot alone) over
-        // the first part of the step; close the step with the trapezoid over that part, open the
-        // next with 0.
+        // Just opened: the force ran from f_prev to its value at delta = 0 (the dashpots alone, at
+        // the velocity of the separation) over the first part of the step; close the step with
+        // the trapezoid over that part, open the next with 0.
         Vec3 xi = pr.xi;
         project_spring(xi, g.n);
-        const ContactForce f_end = contact_force(law, 0.0, g.n, changing_velocity(0.0), xi);
         const double frac = inside_fraction(g.delta, ddelta);
+        const ContactForce f_end = contact_force(law, 0.0, g.n, velocity_at(frac), xi);
         const Vec3 fc = frac * (pr.f_prev + f_end.rest) - pr.f_prev;
         out.state[k] = kOpened;
         out.f_close[k] = fc;

@@ -21,7 +21,7 @@ int farthest_fixed(const Model& model, const State& state) {
 namespace {
 
 // Squared displacement of bulk particle p since the build (periodic axes: nearest image).
-double moved2(const Domain& d, const State& state, int p) {
+[[gnu::always_inline]] inline double moved2(const Domain& d, const State& state, int p) {
   Vec3 r = state.x[p] - state.x_at_build[p];
   for (int k = 0; k < 3; ++k)
     if (d.periodic[k]) r[k] -= (d.hi[k] - d.lo[k]) * std::floor(r[k] / (d.hi[k] - d.lo[k]) + 0.5);

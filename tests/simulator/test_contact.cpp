@@ -117,17 +117,18 @@ TEST(Collision, SphereFixedSphereMatchesAnalyticAtTcOver50) {
 }
 
 TEST(Collision, PaperDampingE01) {
-  // e = 0.1 (the paper's value) is the strongest damping: gamma_n dt / m_eff ~ 0.05 per step at
-  // t_c/50, and a second-order integrator then misses e and t_c by 1-2e-3 (measured and documented
-  // in docs/contact-model.md; the half-step-velocity Verlet of most DEM codes misses e by 4-13 %).
+  // e = 0.1 (the paper's value) is the strongest damping: gamma_n dt / m_eff ~ 0.09 per step at
+  // t_c/50, and the integrator then misses e and t_c by 1.3e-3 and 1.6e-3 for two free bodies
+  // (measured and documented in docs/contact-model.md; 2.05e-3 in e before the open/close
+  // trapezoids of 2026-12-13; the half-step-velocity Verlet of most DEM codes misses e by 4-13 %).
   // Assert the bounds we document, 1e-3 at t_c/100 and second-order convergence.
   for (bool fixed : {false, true}) {
     const auto [et50, ee50] = worst_error(0.1, 50, fixed);
     const auto [et100, ee100] = worst_error(0.1, 100, fixed);
     std::printf("e=0.1 %s: tc/50 err t_c %.2e e %.2e; tc/100 err t_c %.2e e %.2e\n",
                 fixed ? "fixed" : "free", et50, ee50, et100, ee100);
-    EXPECT_LT(et50, 2e-3);
-    EXPECT_LT(ee50, 2.5e-3);
+    EXPECT_LT(et50, 1.7e-3);
+    EXPECT_LT(ee50, 1.4e-3);
     EXPECT_LT(et100, 1e-3);
     EXPECT_LT(ee100, 1e-3);
     EXPECT_GT(ee50 / ee100, 3.0);  // second order: 4 expected
