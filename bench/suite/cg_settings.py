@@ -350,9 +350,15 @@ def grid_defaults(ctx, grids, L):
                    "keep lowering; docs/results.md repeats this check on the paper-scale AR 2.5 run and says when "
                    "to use a finer grid.\n")
         else:
-            md += (f"Some field's error is not below half its noise there: **the data say the paper drum's grid "
+            md += (f"Some field's error is not below half its noise there: **by this rule the paper drum's grid "
                    f"should be finer than {BASE['grid']}²** (Δx/c ≤ "
-                   + (fmt(L / coarsest["sets"]["grid.nx"], 2) if coarsest else "that of the reference") + ").\n")
+                   + (fmt(L / coarsest["sets"]["grid.nx"], 2) if coarsest else "that of the reference") + "). "
+                   f"This drum's flowing layer is thinner in particle diameters than the paper drum's (R = "
+                   f"{fmt(L / 2, 2)} against {PAPER_RADIUS:g}): steeper gradients, so a larger finite-difference "
+                   "error in Φ_k at one Δx/c, is the likely reason the rule is harder to meet here. "
+                   f"The default stays {BASE['grid']}²: the reference used it (design.md §5) and issue 4 specifies "
+                   "it. docs/results.md applies the same rule to the paper-scale AR 2.5 run, where it passes at "
+                   f"{BASE['grid']}², and says when a study of Φ_k should use 80².\n")
     else:
         ok = bool(coarsest) and L / coarsest["sets"]["grid.nx"] >= paper_dx
         ctx.decide("grid.nx, grid.nz", f"{BASE['grid']}² over [−R, R]²", BASE["grid"], ok,
