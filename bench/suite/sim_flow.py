@@ -265,8 +265,11 @@ def verdict(ctx, p, results, noises):
         lines.append(f" **The flow supports the default t_c/{DEFAULT_K}**: there the flow agrees with the reference "
                      "within the variability between realisations (the largest error of the other steps at t_c/50 "
                      "and finer, or three times the half-window noise); the coarsest step that also does is "
-                     + ", ".join(f"t_c/{coarsest[ar]} at AR {ar:g}" for ar in p["ars"])
-                     + ". Steps coarser than that are stopped by the guards or change the flow.")
+                     + ", ".join(f"t_c/{coarsest[ar]} at AR {ar:g}" for ar in p["ars"]) + "."
+                     + (" Every step measured agrees: the flow alone would allow a coarser default; the collisions' "
+                        "accuracy (the time-step section) sets it." if all(coarsest[ar] == min(p["fractions"])
+                                                                            for ar in p["ars"]) else
+                        " Steps coarser than that are stopped by the guards or change the flow."))
     else:
         lines.append(f" **The flow at the default t_c/{DEFAULT_K} differs from the reference by more than the "
                      "variability between realisations**: a smaller default Δt is worth considering.")
