@@ -343,7 +343,10 @@ def grid_defaults(ctx, grids, L):
                    f"at Δx/c = {fmt(paper_dx, 2)} ({name(r)} on this R = {fmt(L / 2, 2)} drum) Φ_k is off by "
                    f"{fmt(e['rms_Phi_k'], 2)} against a noise of {fmt(nz['rms_Phi_k'], 2)}, every field "
                    + ("below" if ok else "not below") + " half its noise; the coarsest grid that passes has Δx/c = "
-                   + (fmt(L / coarsest["sets"]["grid.nx"], 2) if coarsest else "–"))
+                   + (fmt(L / coarsest["sets"]["grid.nx"], 2) if coarsest else "–")
+                   + ("" if ok else f". Kept at {BASE['grid']}²: the reference's grid and issue 4's default; on the "
+                      "paper-scale AR 2.5 run the same rule passes at 60² (docs/results.md), and a study of Φ_k "
+                      "should use 80²"))
         if ok:
             md += (f"Every field's error is below half its noise there: **default {BASE['grid']}² (the paper's, "
                    "design.md §5) stands** for the paper drum. Φ_k carries the grid's error, which finer grids "
