@@ -341,8 +341,9 @@ def grid_defaults(ctx, grids, L):
         ctx.decide("grid.nx, grid.nz", f"{BASE['grid']}² over [−R, R]² (Δx/c = {fmt(paper_dx, 2)} at R = "
                    f"{PAPER_RADIUS:g})", BASE["grid"], ok,
                    f"at Δx/c = {fmt(paper_dx, 2)} ({name(r)} on this R = {fmt(L / 2, 2)} drum) Φ_k is off by "
-                   f"{fmt(e['rms_Phi_k'], 2)} against a noise of {fmt(nz['rms_Phi_k'], 2)}, every field "
-                   + ("below" if ok else "not below") + " half its noise; the coarsest grid that passes has Δx/c = "
+                   f"{fmt(e['rms_Phi_k'], 2)} against a noise of {fmt(nz['rms_Phi_k'], 2)}, "
+                   + ("every field below half its noise" if ok else "so not every field is below half its noise")
+                   + "; the coarsest grid that passes has Δx/c = "
                    + (fmt(L / coarsest["sets"]["grid.nx"], 2) if coarsest else "–")
                    + ("" if ok else f". Kept at {BASE['grid']}²: the reference's grid and issue 4's default; on the "
                       "paper-scale AR 2.5 run the same rule passes at 60² (docs/results.md), and a study of Φ_k "

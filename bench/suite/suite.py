@@ -28,7 +28,7 @@ class Section:
 @dataclasses.dataclass
 class Decision:
     """What a section's measurements say about one default (collected by the `defaults` section)."""
-    setting: str     # the key(s) as the user sets them, e.g. "time.dt" or "grid.nx, grid.nz (tumbler-cg)"
+    setting: str     # the key(s) as the user sets them, e.g. "time.dt" or "grid.nx, grid.nz" (tumbler-cg)
     default: str     # the default the section measured against, e.g. "t_c/50"
     value: object    # the same as a number or string, checked against the tools' real defaults
     supported: bool  # the measurements support keeping the default
