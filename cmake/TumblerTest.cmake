@@ -1,6 +1,6 @@
 # tumbler_add_test(<name> SOURCES <files...> [LIBS <targets...>] [LABELS <unit|integration|slow>])
 # One GoogleTest executable; its tests are discovered and labelled, so `ctest -L unit` or
-# `ctest -LE slow` pick them. Tests run with the source tree's data/ reachable through
+# `ctest -LE slow` pick them; slow tests run on one OpenMP thread. Tests run with the source tree's data/ reachable through
 # TUMBLER_SOURCE_DIR and the built binaries through TUMBLER_BINARY_DIR.
 include(GoogleTest)
 function(tumbler_add_test name)
@@ -12,5 +12,12 @@ function(tumbler_add_test name)
   if(NOT T_LABELS)
     set(T_LABELS unit)
   endif()
-  gtest_discover_tests(${name} PROPERTIES LABELS "${T_LABELS}" DISCOVERY_TIMEOUT 60)
+  # Slow tests are long single simulations that ctest -j runs side by side: one OpenMP thread
+  # each, or two 2-thread processes on two cores spin against each other (the stress drums took
+  # over 30 min instead of 12-17).
+  set(T_ENV "")
+  if(T_LABELS STREQUAL "slow")
+    set(T_ENV ENVIRONMENT "OMP_NUM_THREADS=1")
+  endif()
+  gtest_discover_tests(${name} PROPERTIES LABELS "${T_LABELS}" ${T_ENV} DISCOVERY_TIMEOUT 60)
 endfunction()

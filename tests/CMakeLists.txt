@@ -22,4 +22,5 @@ target_compile_definitions(test_stress PRIVATE
   TUMBLER_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TUMBLER_BINARY_DIR="${PROJECT_BINARY_DIR}")
 add_dependencies(test_stress tumbler-sim)
 gtest_discover_tests(test_stress TEST_FILTER "NanGuard.*" PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
-gtest_discover_tests(test_stress TEST_FILTER "Stress.*" PROPERTIES LABELS slow DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_stress TEST_FILTER "Stress.*" PROPERTIES LABELS slow ENVIRONMENT "OMP_NUM_THREADS=1"
+                     DISCOVERY_TIMEOUT 60)
