@@ -57,7 +57,7 @@ def cg_defaults(ctx):
                 return None
             d = d[k]
         return d
-    builtin = {k: opts.get(".".join(path)) if ".".join(path) in opts else get(opts, path) for k, path in CG_KEYS.items()}
+    builtin = {k: get(opts, path) for k, path in CG_KEYS.items()}  # the options are nested as in the TOML
     piped = {k: get(pipe, path) for k, path in CG_KEYS.items()}
     piped = {k: (builtin[k] if v is None else v) for k, v in piped.items()}  # a key cg.toml leaves out: the built-in
     return builtin, piped
