@@ -1,6 +1,6 @@
 // Checkpoints: every field of State, plus the scene it belongs to, in one HDF5 file.
 //
-// Layout: root attributes `format_version` = [1, 5] and `kind` = "tumbler-checkpoint";
+// Layout: root attributes `format_version` = [1, 6] and `kind` = "tumbler-checkpoint";
 // /model/{resolved_toml, scene_text, scene_path} (strings); /state/<field> one dataset per State
 // field (scalars as scalar datasets, per-particle Vec3 arrays as [n, 3] float64, the Verlet pairs
 // as parallel arrays pair_i, pair_j, pair_xi, pair_f_prev, pair_in_contact, pair_warm,
@@ -10,7 +10,7 @@
 // Adding a State field is one line in kFields below (name and member pointer, and the minor
 // version that added it); the same line writes and reads it. Files of an older minor version are
 // read with State's defaults for the fields they lack (spheres-only 1.0 files: identity
-// orientations; pair gaps 0, i.e. evaluate; before 1.4 pair_f_prev held only the non-elastic
+// orientations; before 1.6 no missed drift; pair gaps 0, i.e. evaluate; before 1.4 pair_f_prev held only the non-elastic
 // part of the force: such a file resumes with a one-step O(dt^2) error in the pairs in contact). Types handled by put/get: int, bool, Stage, std::int64_t, double,
 // std::string, std::vector<int>, std::vector<Vec3>, std::vector<Quaterniond>, and vectors of
 // Pair members.
@@ -35,9 +35,10 @@ namespace tumbler {
 namespace {
 
 constexpr std::int32_t kCheckpointMajor = 1;
-constexpr std::int32_t kCheckpointMinor = 5;  // 1.1: orientations, pair warm starts; 1.2: insertion
+constexpr std::int32_t kCheckpointMinor = 6;  // 1.1: orientations, pair warm starts; 1.2: insertion
                                               // rounds; 1.3: pair gap bounds; 1.4: pair_f_prev the
-                                              // whole force; 1.5: energy guard
+                                              // whole force; 1.5: energy guard; 1.6: the drift
+                                              // missed on the last step (shift, turn)
 constexpr const char* kKind = "tumbler-checkpoint";
 
 static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 arrays are written as [n, 3] doubles");
@@ -177,6 +178,8 @@ const Field kFields[] = {
     member<&State::alpha>("alpha"),
     member<&State::a_prev>("a_prev"),
     member<&State::alpha_prev>("alpha_prev"),
+    since(6, member<&State::shift>("shift")),
+    since(6, member<&State::turn>("turn")),
     member<&State::x_ref>("x_ref"),
     since(1, member<&State::q>("q")),
     member<&State::n_bulk>("n_bulk"),
@@ -276,7 +279,11 @@ Checkpoint read_checkpoint(const std::string& path) {
   h5::Group s = root.group("state");
   for (const Field& field : kFields)
     if (field.since <= v[1]) field.read(s, field.name, c.state);
-  if (c.state.q.size() != c.state.x.size()) c.state.q.assign(c.state.x.size(), Eigen::Quaterniond::Identity());
+  // Fields an older file lacks: identity orientations (1.0), no missed drift (before 1.6).
+  const std::size_t n = c.state.x.size();
+  if (c.state.q.size() != n) c.state.q.assign(n, Eigen::Quaterniond::Identity());
+  for (auto* arr : {&c.state.shift, &c.state.turn})
+    if (arr->size() != n) arr->assign(n, Vec3::Zero());
   return c;
 }
 

@@ -10,21 +10,13 @@
 namespace tumbler {
 
 void PairForces::resize(std::size_t n) {
-  for (auto* a : {&f_open, &f_close, &b_i, &b_j, &normal}) a->resize(n);
+  for (auto* a : {&f_open, &f_close, &f_drift, &b_i, &b_j, &normal}) a->resize(n);
   damp_n.resize(n);
   damp_t.resize(n);
   state.resize(n);
 }
 
 namespace {
-
-// Fraction of the step [t_n, t_n+1] during which the pair overlapped, from the overlap now and
-// its change over the step (straight-line drift with the half-step velocities).
-double inside_fraction(double delta_now, double ddelta) {
-  if (ddelta == 0.0) return 1.0;
-  const double f = delta_now > 0.0 ? delta_now / ddelta : 1.0 - delta_now / ddelta;
-  return std::clamp(f, 0.0, 1.0);
-}
 
 }  // namespace
 
@@ -62,10 +54,13 @@ bool pair_geometry_at(const State& state, double model_dt, const SolverSettings&
     if (!pr.in_contact && pr.gap > 0.0) {
       // Conservative advancement: the surfaces were at least `gap` apart; in one step no point of
       // body p moves more than dt (|v_p| + |w_p| r_p) (r_p: bounding radius; 1.01 covers the
-      // change of w within a free rotation, which keeps |L| and the energy).
+      // change of w within a free rotation, which keeps |L| and the energy), plus the last step's
+      // missed drift the step added (state.shift and state.turn; 0 for fixed bodies).
       const double dt = model_dt;
       const double approach = dt * (state.v[i].norm() + state.v[j].norm() +
-                                    1.01 * (state.w[i].norm() * si.radius + state.w[j].norm() * sj.radius));
+                                    1.01 * (state.w[i].norm() * si.radius + state.w[j].norm() * sj.radius)) +
+                              state.shift[i].norm() + state.shift[j].norm() + state.turn[i].norm() * si.radius +
+                              state.turn[j].norm() * sj.radius;
       pr.gap -= approach;
       if (pr.gap > 0.0) return false;
     }
@@ -94,47 +89,48 @@ bool pair_geometry_at(const State& state, double model_dt, const SolverSettings&
   }
 }
 
-// The relative normal speed (> 0 approaching) the normal dashpot sees at t_{n+1} on the step a
-// contact closes (touching contacts are made implicit by accumulate()). Velocity Verlet gives
-// u_{n+1} = u_n + dt/2 (alpha_n + alpha_{n+1}) for the contact points' relative normal velocity u
-// and acceleration alpha. Of alpha_{n+1}, the pair's own force is taken at t_{n+1} (its elastic
-// part is known, its dashpot -gamma_n u_{n+1} implicitly), the other forces on the two bodies as
-// they were at t_n. The pair's own dashpot is then stable for any stiffness and lever arm (an
-// explicit predictor is not: for thin discs, whose rim contacts act through lever arms of the
-// disc radius, the Adams-Bashforth predictor went unstable at t_c/50). This takes the whole
-// closing kick as the pair's where only the part after the touch is; taking only that part
-// (with or without the force at the touch) measured worse in e at e = 0.1, t_c/50 (3.8e-3 and
-// 2.0e-3 against 1.3e-3). docs/contact-model.md has the derivation.
-//
-// w is the pair's inverse effective mass along n: the relative normal acceleration of the contact
-// points per unit normal force on i, from the translation and rotation of both bodies (fixed
-// bodies: 0; a sphere's normal passes through its centre, so it adds only 1/m).
+// The pair's relative normal motion at t_n along n: the approach acceleration of its contact
+// points (> 0 closing; all forces at t_n, the pair's own included, as state.a and state.alpha hold
+// them) and w, its inverse effective mass along n: the approach acceleration per unit normal force
+// on i, from the translation and rotation of both bodies (fixed bodies: 0; a sphere's normal
+// passes through its centre, so it adds only 1/m).
+struct NormalMotion {
+  double alpha, w;
+};
 template <PairType T>
-double dashpot_normal_speed(const Model& model, const State& state, const Pair& pr, const ContactLaw& law,
-                            const Vec3& n, const Vec3& bi, const Vec3& bj, double u_half, double elastic_n) {
-  // With u_n = u_{n+1/2} - dt/2 alpha_n (state.v holds the half-step velocities):
-  //   u_{n+1} (1 + dt/2 w gamma_n) = u_{n+1/2} + dt/2 (alpha_n + w (F_el,n+1 - F_n)).
+NormalMotion normal_motion(const Model& model, const State& state, const Pair& pr, const ContactLaw& law,
+                           const Vec3& n, const Vec3& bi, const Vec3& bj) {
   const int i = pr.i, j = pr.j;
   const bool j_free = j < state.n_bulk;
   const Vec3 a_j = j_free ? state.a[j] : Vec3::Zero();
-  double alpha_n, w = law.inv_mass_sum;
+  NormalMotion m{0.0, law.inv_mass_sum};
   if constexpr (T == PairType::SphereSphere) {  // no rotation along n
-    alpha_n = (state.a[i] - a_j).dot(n);
+    m.alpha = (state.a[i] - a_j).dot(n);
   } else {
     const Vec3 alpha_j = j_free ? state.alpha[j] : Vec3::Zero();
-    alpha_n = relative_velocity(n, state.a[i], state.alpha[i], bi, a_j, alpha_j, bj).vn;
+    m.alpha = relative_velocity(n, state.a[i], state.alpha[i], bi, a_j, alpha_j, bj).vn;
     auto rotation = [&](int p, const Vec3& b) {
       const Species& s = model.species[state.species[p]];
       if (s.is_sphere()) return 0.0;
       const Vec3 c = b.cross(n);
       return c.dot(inverse_inertia_times(state.q[p], s.inertia_body, c));
     };
-    w += rotation(i, bi) + (j_free ? rotation(j, bj) : 0.0);
+    m.w += rotation(i, bi) + (j_free ? rotation(j, bj) : 0.0);
   }
-  // The pair's own normal force on i along n at t_n (0 if it was apart) and, elastic, at t_{n+1}.
-  const double own_n = pr.in_contact ? pr.f_prev.dot(n) : 0.0;
-  const double half = 0.5 * model.dt;
-  return (u_half + half * (alpha_n + w * (elastic_n - own_n))) / (1.0 + half * w * law.gamma_n);
+  return m;
+}
+
+// The first tau in [0, dt] where delta0 + u0 tau + c2 tau^2 crosses 0 (delta0 and the value at
+// dt of opposite signs); the straight line through the two ends if the parabola has no root there.
+double crossing_time(double delta0, double u0, double c2, double dt) {
+  const double linear = std::clamp(-delta0 / (u0 + c2 * dt), 0.0, dt);
+  const double disc = u0 * u0 - 4.0 * c2 * delta0;
+  if (c2 == 0.0 || disc < 0.0) return linear;
+  const double q = -0.5 * (u0 + std::copysign(std::sqrt(disc), u0));
+  double best = dt + 1.0;
+  for (const double r : {q / c2, q != 0.0 ? delta0 / q : dt + 1.0})
+    if (r >= 0.0 && r <= dt) best = std::min(best, r);
+  return best <= dt ? best : linear;
 }
 
 template <PairType T>
@@ -183,14 +179,6 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         out.damp_n[k] = kappa * law.gamma_n;
         out.damp_t[k] = kappa * law.gamma_t;
       };
-      // On the step a contact closes, only part of the kick is the contact's, and the normal
-      // dashpot sees the pair's own implicit prediction instead (dashpot_normal_speed), held
-      // fixed in the kick (no damping matrix).
-      auto closing_velocity = [&](double elastic_n) {
-        RelativeVelocity rv = dashpot_velocity();
-        rv.vn = dashpot_normal_speed<T>(model, state, pr, law, g.n, bi, bj, drift.vn, elastic_n);
-        return rv;
-      };
       // The contact points' relative velocity at t_n + s dt, where the contact begins or ends
       // within the step: the drift velocity (the step's mean) moved by the accelerations at t_n.
       auto velocity_at = [&](double s) {
@@ -204,63 +192,99 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         return rv;
       };
 
-      if (g.delta > 0.0) {
+      if (g.delta > 0.0 && pr.in_contact) {
         // Advance the tangential spring with the half-step slip (midpoint rule), then project.
-        // On the step a contact closes, only the slip after closing counts. The slip is tangent to
-        // the new normal already, so one projection (of the old spring) suffices.
-        const double inside = pr.in_contact ? 1.0 : inside_fraction(g.delta, ddelta);
+        // The slip is tangent to the new normal already, so one projection (of the old spring)
+        // suffices.
         project_spring(pr.xi, g.n);
-        pr.xi += drift.vt * (dt * inside);
-        // The force at the touch (only on the step the contact closes): springs 0, the dashpots
-        // at the velocity of that instant.
-        Vec3 xi_touch = Vec3::Zero();
-        const ContactForce f_touch = pr.in_contact ? ContactForce{}
-                                                   : contact_force(law, 0.0, g.n, velocity_at(1.0 - inside), xi_touch);
-        const ContactForce f = contact_force(law, g.delta, g.n,
-                                             pr.in_contact ? dashpot_velocity()
-                                                           : closing_velocity(-law.kn * g.delta),
-                                             pr.xi);
+        pr.xi += drift.vt * dt;
+        const ContactForce f = contact_force(law, g.delta, g.n, dashpot_velocity(), pr.xi);
         out.f_open[k] = f.total();
-        out.b_i[k] = bi;
-        out.b_j[k] = bj;
-        if (pr.in_contact) {
-          out.state[k] = kTouching;
-          set_damping();
-        } else {
-          // Just closed: over the last `inside` of the step the force ran from its value at the
-          // touch to f; the trapezoid over that part is the closing half of the step's kick. At
-          // the touch the springs are 0 and the dashpots see the velocity of that instant, so the
-          // dashpot jumps in there at its largest (taking it as constant at its end value, as
-          // until 2026-12-13, undershoots the impulse by (gamma dt / m)^2 / 2 of the approach
-          // speed; docs/contact-model.md).
-          out.f_close[k] = inside * (f.total() + f_touch.rest);
-          out.state[k] = kClosed;
-        }
+        out.state[k] = kTouching;
+        set_damping();
         pr.f_prev = f.total();
-        pr.in_contact = true;
-        ++contacts;
-        elastic_energy += 0.5 * (law.kn * g.delta * g.delta + law.kt * pr.xi.squaredNorm());
-        if (j >= state.n_bulk) wall_power += f.total().dot(state.v[j] + state.w[j].cross(bj));
-        const double rel = g.delta / std::min(si.min_semi_axis(), sj.min_semi_axis());
-        max_overlap = std::max(max_overlap, rel);
-        if (rel > my_worst) my_worst = rel, my_pair = static_cast<long>(k);
+      } else if (g.delta > 0.0) {
+        // Just closed, at t_n + tau: the relative normal motion before the touch is free flight
+        // under the accelerations at t_n (the pair's own force is 0 then), as in the drift.
+        const NormalMotion nm = normal_motion<T>(model, state, pr, law, g.n, bi, bj);
+        const double u_n = drift.vn - 0.5 * dt * nm.alpha;
+        const double tau = crossing_time(g.delta - ddelta, u_n, 0.5 * nm.alpha, dt);
+        const double inside = 1.0 - tau / dt;
+        pr.xi = drift.vt * (dt * inside);  // the slip after the touch
+        // The force at the touch: springs 0, the dashpots at the velocity of that instant. Over
+        // the rest of the step the pair's force runs from it to its value f at t_{n+1}, whose
+        // normal dashpot sees the approach speed u_{n+1} that this gives (implicitly):
+        //   u_{n+1} = u_touch + dt_in alpha_n + dt_in / 2 w (F_touch + F_el - gamma_n u_{n+1}),
+        // dt_in = inside dt, the other forces on the two bodies held at t_n. F_el is taken at
+        // the overlap corrected by the drift this force causes within the step (below), which
+        // Verlet's drift missed. The dashpot is then held fixed in the kick (no damping matrix);
+        // taking its speed from the whole half kick (until 2026-12-14) gave errors in e linear in
+        // the phase of the touch (-5e-3 to +1.4e-3 at e = 0.1, t_c/50; docs/contact-model.md).
+        Vec3 xi_touch = Vec3::Zero();
+        const RelativeVelocity v_touch = velocity_at(tau / dt);
+        const Vec3 f_touch = contact_force(law, 0.0, g.n, v_touch, xi_touch).rest;
+        const double touch_n = f_touch.dot(g.n), dt_in = inside * dt;
+        auto force_at = [&](double delta) {
+          RelativeVelocity rv = dashpot_velocity();
+          rv.vn = (v_touch.vn + dt_in * nm.alpha + 0.5 * dt_in * nm.w * (touch_n - law.kn * delta)) /
+                  (1.0 + 0.5 * dt_in * nm.w * law.gamma_n);
+          return contact_force(law, delta, g.n, rv, pr.xi);
+        };
+        ContactForce f = force_at(g.delta);
+        // The drift the contact's force causes by t_{n+1}: its moment about t_{n+1},
+        // dt_in^2 (2 F_touch + F) / 6, over the masses.
+        const double moment = dt_in * dt_in / 6.0;
+        const double delta = g.delta + nm.w * moment * (2.0 * touch_n + f.total().dot(g.n));
+        if (delta > 0.0) f = force_at(delta);
+        out.f_open[k] = f.total();
+        out.f_close[k] = inside * (f.total() + f_touch);  // the trapezoid over dt_in, per dt/2
+        out.f_drift[k] = moment * (2.0 * f_touch + f.total()) / (0.5 * dt * dt);
+        out.state[k] = kClosed;
+        pr.f_prev = f.total();
       } else if (pr.in_contact) {
-        // Just opened: the force ran from f_prev to its value at delta = 0 (the dashpots alone, at
-        // the velocity of the separation) over the first part of the step; close the step with
-        // the trapezoid over that part, open the next with 0.
+        // Just opened, at t_n + tau: over [t_n, t_n + tau] the pair's force ran from f_prev to its
+        // value at delta = 0 (the dashpots alone, at the velocity of the separation), and the
+        // relative normal motion with it:
+        //   delta(t) = delta_n + u_n t + alpha_n t^2 / 2 + w (F_sep - F_n) t^3 / (6 tau),
+        // whose root and end speed are found by fixed-point iteration from constant force (three
+        // passes; F_sep is a small fraction of F_n). Close the step with the trapezoid over that
+        // part, open the next with 0.
+        const NormalMotion nm = normal_motion<T>(model, state, pr, law, g.n, bi, bj);
+        const double u_n = drift.vn - 0.5 * dt * nm.alpha, own_n = pr.f_prev.dot(g.n);
+        double tau = 0.0, u_sep = u_n, sep_n = own_n;
+        for (int it = 0; it < 3; ++it) {
+          const double jerk = nm.w * (sep_n - own_n);  // times tau: the change of acceleration
+          tau = crossing_time(g.delta - ddelta, u_n, 0.5 * nm.alpha + jerk / 6.0, dt);
+          u_sep = u_n + tau * (nm.alpha + 0.5 * jerk);
+          sep_n = -law.gamma_n * u_sep;
+        }
+        const double frac = tau / dt;
         Vec3 xi = pr.xi;
         project_spring(xi, g.n);
-        const double frac = inside_fraction(g.delta, ddelta);
-        const ContactForce f_end = contact_force(law, 0.0, g.n, velocity_at(frac), xi);
-        const Vec3 fc = frac * (pr.f_prev + f_end.rest) - pr.f_prev;
+        RelativeVelocity v_sep = velocity_at(frac);
+        v_sep.vn = u_sep;
+        const Vec3 f_end = contact_force(law, 0.0, g.n, v_sep, xi).rest;
+        const Vec3& f0 = pr.f_prev;
         out.state[k] = kOpened;
-        out.f_close[k] = fc;
-        out.b_i[k] = bi;
-        out.b_j[k] = bj;
+        out.f_close[k] = frac * (f0 + f_end) - f0;
+        // Moment about t_{n+1} of that force, per dt^2/2, less Verlet's F_n: with a = frac,
+        //   2 [F_n (a - a^2/2) + (F_sep - F_n)(a/2 - a^2/3)] - F_n.
+        out.f_drift[k] = 2.0 * (f0 * (frac - 0.5 * frac * frac) + (f_end - f0) * (0.5 * frac - frac * frac / 3.0)) - f0;
         pr.xi.setZero();
         pr.f_prev.setZero();
         pr.in_contact = false;
       }
+      if (out.state[k] == kApart) continue;
+      out.b_i[k] = bi;
+      out.b_j[k] = bj;
+      if (out.state[k] == kOpened) continue;
+      pr.in_contact = true;
+      ++contacts;
+      elastic_energy += 0.5 * (law.kn * g.delta * g.delta + law.kt * pr.xi.squaredNorm());
+      if (j >= state.n_bulk) wall_power += pr.f_prev.dot(state.v[j] + state.w[j].cross(bj));
+      const double rel = g.delta / std::min(si.min_semi_axis(), sj.min_semi_axis());
+      max_overlap = std::max(max_overlap, rel);
+      if (rel > my_worst) my_worst = rel, my_pair = static_cast<long>(k);
     }
 #pragma omp critical(tumbler_kernel_counters)
     {
@@ -418,6 +442,7 @@ template <bool Sphere>
 void gather(const Model& model, const State& state, const Predicted& pred, const PairIncidence& inc,
             const PairForces& pf, int p, ParticleForces& out) {
   Vec3 fo = Vec3::Zero(), fc = Vec3::Zero(), to = Vec3::Zero(), tc = Vec3::Zero();
+  Vec3 fd = Vec3::Zero(), td = Vec3::Zero();
   std::conditional_t<Sphere, SphereDamping, DampingMatrix> damping;
   bool damped = false;
   for (int e = inc.start[p]; e < inc.start[p + 1]; ++e) {
@@ -430,6 +455,11 @@ void gather(const Model& model, const State& state, const Predicted& pred, const
     const Vec3 f_close = sign * (s == kTouching ? pf.f_open[k] : pf.f_close[k]);
     fc += f_close;
     tc += b.cross(f_close);
+    if (s != kTouching) {
+      const Vec3 f_drift = sign * pf.f_drift[k];
+      fd += f_drift;
+      td += b.cross(f_drift);
+    }
     if (s == kTouching && (pf.damp_n[k] != 0.0 || pf.damp_t[k] != 0.0)) {
       if constexpr (Sphere) damping.add(pf.damp_n[k], pf.damp_t[k], pf.normal[k], b);
       else add_damping(damping, pf.damp_n[k], pf.damp_t[k], pf.normal[k], b);
@@ -480,6 +510,8 @@ void gather(const Model& model, const State& state, const Predicted& pred, const
   out.f_close[p] = fc;
   out.t_open[p] = to;
   out.t_close[p] = tc;
+  out.f_drift[p] = fd;
+  out.t_drift[p] = td;
 }
 
 }  // namespace
@@ -491,6 +523,8 @@ void accumulate(const Model& model, const State& state, const Predicted& pred, c
   out.f_close.resize(nb);
   out.t_open.resize(nb);
   out.t_close.resize(nb);
+  out.f_drift.resize(nb);
+  out.t_drift.resize(nb);
 #pragma omp parallel for schedule(static) if (nb >= kParallelMin)
   for (int p = 0; p < nb; ++p) {
     if (model.species[state.species[p]].is_sphere()) gather<true>(model, state, pred, inc, pf, p, out);

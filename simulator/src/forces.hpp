@@ -43,6 +43,9 @@ enum PairState : unsigned char {
 };
 struct PairForces {
   std::vector<Vec3> f_open, f_close;       // force on i
+  // On the steps a contact closes or opens: the drift velocity Verlet missed, as a force on i,
+  // (the moment of the step's force about t_{n+1}, less Verlet's dt^2/2 F_n) / (dt^2/2).
+  std::vector<Vec3> f_drift;
   std::vector<Vec3> b_i, b_j;              // branch vectors, centre -> contact point (torques)
   std::vector<Vec3> normal;                // contact normal (i -> j)
   // The pair's dashpots as accumulate() takes them into the damping matrices (written for
@@ -58,6 +61,9 @@ struct PairForces {
 // never needed.)
 struct ParticleForces {
   std::vector<Vec3> f_open, f_close, t_open, t_close;
+  // PairForces::f_drift summed, and its torque: the drift Verlet missed on the steps a contact
+  // closes or opens (0 on the others), applied in kick().
+  std::vector<Vec3> f_drift, t_drift;
 };
 
 // A particle's damping matrix: its own part of the Jacobian -d(F, T)/d(v, w) of its contacts'

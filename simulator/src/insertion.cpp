@@ -123,6 +123,8 @@ int insert_particles(const Model& model, State& state) {
     state.alpha[dst] = old.alpha[src];
     state.a_prev[dst] = old.a_prev[src];
     state.alpha_prev[dst] = old.alpha_prev[src];
+    state.shift[dst] = old.shift[src];
+    state.turn[dst] = old.turn[src];
     state.x_ref[dst] = old.x_ref[src];
   };
   for (int p = 0; p < nb_old; ++p) place(p, p);

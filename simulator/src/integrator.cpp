@@ -20,11 +20,13 @@ void kick_drift(const Model& model, State& state) {
       // the exact free rotation for dt (Dullweber-Leimkuhler-McLachlan splitting, gyroscopic term
       // included), and w from the new orientation: the second half kick is in kick().
       const Vec3 L = angular_momentum(state.q[p], s.inertia_body, state.w[p]);
+      const double turn = state.turn[p].norm();  // the last step's missed turn (kick()), L kept
+      if (turn > 0.0) state.q[p] = (Quat(Eigen::AngleAxisd(turn, state.turn[p] / turn)) * state.q[p]).normalized();
       free_rotation(state.q[p], s.inertia_body, L, dt);
       state.w[p] = angular_velocity(state.q[p], s.inertia_body, L);
     }
     Vec3& x = state.x[p];
-    x += dt * state.v[p];
+    x += dt * state.v[p] + state.shift[p];
     for (int k = 0; k < 3; ++k) {
       if (!d.periodic[k]) continue;
       const double L = d.hi[k] - d.lo[k];
@@ -71,6 +73,7 @@ inline Vec3 accel(const Model& m, const Species& s, const Vec3& f) { return f / 
 inline Vec3 angular_accel(const Species& s, const Eigen::Quaterniond& q, const Vec3& torque) {
   return s.is_sphere() ? Vec3(torque / s.inertia) : inverse_inertia_times(q, s.inertia_body, torque);
 }
+
 }  // namespace
 
 void kick(const Model& model, State& state, const ParticleForces& pf) {
@@ -80,6 +83,12 @@ void kick(const Model& model, State& state, const ParticleForces& pf) {
   for (int p = 0; p < nb; ++p) {
     const Species& s = model.species[state.species[p]];
     state.v[p] += h * accel(model, s, pf.f_close[p]);
+    // The drift Verlet's x_{n+1} = x_n + dt v_n + dt^2/2 a_n missed where contacts closed or
+    // opened within the step, for the next drift to add (the forces of this step were evaluated
+    // without it, as their contacts are written; PairForces::f_drift).
+    const double c = h * model.dt;
+    state.shift[p] = (c / s.mass) * pf.f_drift[p];
+    state.turn[p] = s.is_sphere() ? Vec3::Zero() : Vec3(c * inverse_inertia_times(state.q[p], s.inertia_body, pf.t_drift[p]));
     state.w[p] += h * angular_accel(s, state.q[p], pf.t_close[p]);
     state.a_prev[p] = state.a[p];
     state.alpha_prev[p] = state.alpha[p];

@@ -44,6 +44,11 @@ struct State {
   std::vector<Vec3> a_prev;        // acceleration one step earlier (kept in checkpoints; unused by
                                    // the integrator since the dashpots went implicit, 2026-12-13)
   std::vector<Vec3> alpha_prev;
+  // The drift Verlet missed on the last step, where contacts closed or opened within it
+  // (forces.hpp, PairForces::f_drift): kick() sets it, the next drift adds it, and the next force
+  // pass counts it in its gap bounds. Bulk only (0 for fixed particles).
+  std::vector<Vec3> shift;         // translation
+  std::vector<Vec3> turn;          // rotation vector (spheroids; 0 for spheres)
   std::vector<Vec3> x_ref;         // fixed particles: position at wall angle 0; bulk: unused
   std::vector<Eigen::Quaterniond> q;  // orientation, body -> world; integrated for spheroids only
                                    // (spheres and wall particles keep the identity)

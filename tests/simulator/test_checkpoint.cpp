@@ -58,7 +58,8 @@ State make_state(int n_bulk, int n_fixed, int n_pairs, std::uint64_t seed) {
   s.n_bulk = n_bulk;
   for (int p = 0; p < s.n(); ++p) {
     s.species[p] = p < n_bulk ? static_cast<int>(rng() % 3) : 3;
-    for (auto* arr : {&s.x, &s.v, &s.w, &s.a, &s.alpha, &s.a_prev, &s.alpha_prev, &s.x_ref, &s.x_at_build})
+    for (auto* arr : {&s.x, &s.v, &s.w, &s.a, &s.alpha, &s.a_prev, &s.alpha_prev, &s.shift, &s.turn, &s.x_ref,
+                      &s.x_at_build})
       (*arr)[p] = random_vec();
     s.q[p] = Eigen::Quaterniond(random_double(), random_double(), random_double(), random_double());
   }
@@ -123,6 +124,8 @@ void expect_identical(const State& a, const State& b) {
   expect_bits(a.alpha, b.alpha, "alpha");
   expect_bits(a.a_prev, b.a_prev, "a_prev");
   expect_bits(a.alpha_prev, b.alpha_prev, "alpha_prev");
+  expect_bits(a.shift, b.shift, "shift");
+  expect_bits(a.turn, b.turn, "turn");
   expect_bits(a.x_ref, b.x_ref, "x_ref");
   expect_bits(a.x_at_build, b.x_at_build, "x_at_build");
   expect_bits(a.q, b.q, "q");
@@ -157,7 +160,7 @@ void expect_identical(const State& a, const State& b) {
 TEST(Checkpoint, StateFieldsAreKnown) {
   // If this fails, State gained (or lost) a field: add it to kFields in checkpoint.cpp and to
   // expect_identical / make_state here, then update the size below.
-  EXPECT_EQ(sizeof(State), 448u);  // x86-64, libstdc++
+  EXPECT_EQ(sizeof(State), 496u);  // x86-64, libstdc++
   EXPECT_EQ(sizeof(Pair), 96u);     // and Pair: add new members to the pair_member lines
 }
 

@@ -71,17 +71,25 @@ Model collision_model(double e, double steps_per_tc) {
                    Vec3::Zero(), 10.0);
 }
 
-// Largest relative error over several phases of the touch within a step.
-std::pair<double, double> worst_error(double e, double steps_per_tc, bool fixed) {
+// Relative errors in t_c and e over 20 phases of the touch within a step: the worst, and the
+// spread of the e errors (largest minus smallest).
+struct PhaseScan {
+  double err_t = 0, err_e = 0, spread_e = 0;
+};
+PhaseScan scan_phases(double e, double steps_per_tc, bool fixed) {
   const Model m = collision_model(e, steps_per_tc);
   const Collision ref = analytic(m.law(0, 1), fixed ? 1.0 : 0.5);
-  double err_t = 0, err_e = 0;
-  for (double phase : {0.0, 0.13, 0.37, 0.5, 0.71, 0.93}) {
-    const Collision c = simulate(m, fixed, 1.0, fixed ? 0.0 : 0.3, phase);
-    err_t = std::max(err_t, std::abs(c.duration / ref.duration - 1.0));
-    err_e = std::max(err_e, std::abs(c.restitution / ref.restitution - 1.0));
+  PhaseScan r;
+  double lo = 1, hi = -1;
+  for (int k = 0; k < 20; ++k) {
+    const Collision c = simulate(m, fixed, 1.0, fixed ? 0.0 : 0.3, k / 20.0);
+    const double de = c.restitution / ref.restitution - 1.0;
+    r.err_t = std::max(r.err_t, std::abs(c.duration / ref.duration - 1.0));
+    r.err_e = std::max(r.err_e, std::abs(de));
+    lo = std::min(lo, de), hi = std::max(hi, de);
   }
-  return {err_t, err_e};
+  r.spread_e = hi - lo;
+  return r;
 }
 
 }  // namespace
@@ -98,40 +106,45 @@ TEST(SphereKernel, GeometryOnLineOfCentres) {
   EXPECT_NEAR((h.point - g.point).norm(), 0.0, 1e-15);
 }
 
+// Issue 2: 1e-3 at t_c/50 for every e, the paper's e = 0.1 (the strongest damping, gamma_n dt /
+// m_eff ~ 0.09 per step) included. Measured worst over the phases (docs/contact-model.md): free
+// t_c 5.7e-4, e 3.7e-4 at e = 0.1; 2.0e-4, 1.0e-4 at e = 0.5; fixed partner 2.2e-4, 6.8e-5 at
+// e = 0.1. Verlet with the half-step velocity in the dashpot, as most DEM codes, misses e = 0.1 by
+// 13 %.
 TEST(Collision, SphereSphereMatchesAnalyticAtTcOver50) {
-  for (double e : {0.5, 0.9}) {
-    const auto [et, ee] = worst_error(e, 50, false);
-    std::printf("e=%.1f free: tc/50 err t_c %.2e e %.2e\n", e, et, ee);
-    EXPECT_LT(et, 1e-3) << "e = " << e;
-    EXPECT_LT(ee, 1e-3) << "e = " << e;
+  for (double e : {0.1, 0.5, 0.9}) {
+    const PhaseScan r = scan_phases(e, 50, false);
+    std::printf("e=%.1f free: tc/50 err t_c %.2e e %.2e\n", e, r.err_t, r.err_e);
+    EXPECT_LT(r.err_t, 1e-3) << "e = " << e;
+    EXPECT_LT(r.err_e, 1e-3) << "e = " << e;
   }
 }
 
 TEST(Collision, SphereFixedSphereMatchesAnalyticAtTcOver50) {
-  for (double e : {0.5, 0.9}) {
-    const auto [et, ee] = worst_error(e, 50, true);
-    std::printf("e=%.1f fixed: tc/50 err t_c %.2e e %.2e\n", e, et, ee);
-    EXPECT_LT(et, 1e-3) << "e = " << e;
-    EXPECT_LT(ee, 1e-3) << "e = " << e;
+  for (double e : {0.1, 0.5, 0.9}) {
+    const PhaseScan r = scan_phases(e, 50, true);
+    std::printf("e=%.1f fixed: tc/50 err t_c %.2e e %.2e\n", e, r.err_t, r.err_e);
+    EXPECT_LT(r.err_t, 1e-3) << "e = " << e;
+    EXPECT_LT(r.err_e, 1e-3) << "e = " << e;
   }
 }
 
-TEST(Collision, PaperDampingE01) {
-  // e = 0.1 (the paper's value) is the strongest damping: gamma_n dt / m_eff ~ 0.09 per step at
-  // t_c/50, and the integrator then misses e and t_c by 1.3e-3 and 1.6e-3 for two free bodies
-  // (measured and documented in docs/contact-model.md; 2.05e-3 in e before the open/close
-  // trapezoids of 2026-12-13; the half-step-velocity Verlet of most DEM codes misses e by 4-13 %).
-  // Assert the bounds we document, 1e-3 at t_c/100 and second-order convergence.
+TEST(Collision, SecondOrderAndIndependentOfWhereInAStepContactsOpenOrClose) {
+  // The steps a contact closes or opens are integrated over the part of the step it exists, with
+  // the drift Verlet misses there: what is left is the second-order error of the steps in
+  // between, the same wherever the touch and the separation fall within a step. (Before, the
+  // error in e at e = 0.1, t_c/50 ran from -5e-4 to +1.4e-3 with the phase.) At 50 steps per t_c
+  // a free collision separates at the phase it touched, at 50.5 half a step later.
   for (bool fixed : {false, true}) {
-    const auto [et50, ee50] = worst_error(0.1, 50, fixed);
-    const auto [et100, ee100] = worst_error(0.1, 100, fixed);
-    std::printf("e=0.1 %s: tc/50 err t_c %.2e e %.2e; tc/100 err t_c %.2e e %.2e\n",
-                fixed ? "fixed" : "free", et50, ee50, et100, ee100);
-    EXPECT_LT(et50, 1.7e-3);
-    EXPECT_LT(ee50, 1.4e-3);
-    EXPECT_LT(et100, 1e-3);
-    EXPECT_LT(ee100, 1e-3);
-    EXPECT_GT(ee50 / ee100, 3.0);  // second order: 4 expected
-    EXPECT_GT(et50 / et100, 3.0);
+    const PhaseScan r50 = scan_phases(0.1, 50, fixed), r100 = scan_phases(0.1, 100, fixed);
+    std::printf("e=0.1 %s: tc/50 err t_c %.2e e %.2e (spread %.1e); tc/100 err t_c %.2e e %.2e\n",
+                fixed ? "fixed" : "free", r50.err_t, r50.err_e, r50.spread_e, r100.err_t, r100.err_e);
+    EXPECT_GT(r50.err_e / r100.err_e, 3.5);  // second order: 4 expected (measured 4.1)
+    EXPECT_GT(r50.err_t / r100.err_t, 3.5);
+    EXPECT_LT(r50.spread_e, 2e-4);  // measured 8.7e-5 free, 1.9e-5 fixed
   }
+  const PhaseScan half = scan_phases(0.1, 50.5, false);
+  std::printf("e=0.1 free, tc/50.5: err t_c %.2e e %.2e (spread %.1e)\n", half.err_t, half.err_e, half.spread_e);
+  EXPECT_LT(half.err_e, 1e-3);
+  EXPECT_LT(half.spread_e, 2e-4);
 }
