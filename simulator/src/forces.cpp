@@ -217,9 +217,10 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         //   u_{n+1} = u_touch + dt_in alpha_n + dt_in / 2 w (F_touch + F_el - gamma_n u_{n+1}),
         // dt_in = inside dt, the other forces on the two bodies held at t_n. F_el is taken at
         // the overlap corrected by the drift this force causes within the step (below), which
-        // Verlet's drift missed. The dashpot is then held fixed in the kick (no damping matrix);
-        // taking its speed from the whole half kick (until 2026-12-14) gave errors in e linear in
-        // the phase of the touch (-5e-3 to +1.4e-3 at e = 0.1, t_c/50; docs/contact-model.md).
+        // Verlet's drift missed. The dashpot is then held fixed in the kick (no damping matrix).
+        // With the drift added, taking this speed from the whole half kick instead (as before the
+        // drift was) leaves an error in e linear in the phase of the touch (-5e-3 to +1.4e-3 at
+        // e = 0.1, t_c/50; docs/contact-model.md).
         Vec3 xi_touch = Vec3::Zero();
         const RelativeVelocity v_touch = velocity_at(tau / dt);
         const Vec3 f_touch = contact_force(law, 0.0, g.n, v_touch, xi_touch).rest;
@@ -436,13 +437,22 @@ inline void solve_damped(const DampingMatrix& d, double h, double mass, const Ei
   rv = x * (rv - swv.transpose() * rw);
 }
 
+// t += b x f, component by component. With Eigen's cross product g++ 12 stored the result to the
+// stack as scalars and reloaded it as a pair (a store-forwarding stall, to which perf attributed
+// 40 % of the sphere gather's samples); written out, the forces stage is about 5 % faster.
+inline void add_cross(Vec3& t, const Vec3& b, const Vec3& f) {
+  t.x() += b.y() * f.z() - b.z() * f.y();
+  t.y() += b.z() * f.x() - b.x() * f.z();
+  t.z() += b.x() * f.y() - b.y() * f.x();
+}
+
 // One bulk particle's sums and its implicit dashpots (accumulate()); Sphere: the particle is a
 // sphere (its contact normals pass through its centre, and its inertia is a scalar).
 template <bool Sphere>
 void gather(const Model& model, const State& state, const Predicted& pred, const PairIncidence& inc,
             const PairForces& pf, int p, ParticleForces& out) {
   Vec3 fo = Vec3::Zero(), fc = Vec3::Zero(), to = Vec3::Zero(), tc = Vec3::Zero();
-  Vec3 fd = Vec3::Zero(), td = Vec3::Zero();
+  Vec3 fd = Vec3::Zero(), td = Vec3::Zero(), ft = Vec3::Zero(), tt = Vec3::Zero();  // ft, tt: touching pairs
   std::conditional_t<Sphere, SphereDamping, DampingMatrix> damping;
   bool damped = false;
   for (int e = inc.start[p]; e < inc.start[p + 1]; ++e) {
@@ -452,24 +462,29 @@ void gather(const Model& model, const State& state, const Predicted& pred, const
     const bool is_j = inc.entry[e] & 1;
     const Vec3& b = is_j ? pf.b_j[k] : pf.b_i[k];
     const double sign = is_j ? -1.0 : 1.0;  // the force on j is the reaction
-    const Vec3 f_close = sign * (s == kTouching ? pf.f_open[k] : pf.f_close[k]);
+    if (s == kTouching) {  // one force closes this step and opens the next
+      const Vec3 f = sign * pf.f_open[k];
+      ft += f;
+      add_cross(tt, b, f);
+      if (pf.damp_n[k] != 0.0 || pf.damp_t[k] != 0.0) {
+        if constexpr (Sphere) damping.add(pf.damp_n[k], pf.damp_t[k], pf.normal[k], b);
+        else add_damping(damping, pf.damp_n[k], pf.damp_t[k], pf.normal[k], b);
+        damped = true;
+      }
+      continue;
+    }
+    const Vec3 f_close = sign * pf.f_close[k], f_drift = sign * pf.f_drift[k];
     fc += f_close;
-    tc += b.cross(f_close);
-    if (s != kTouching) {
-      const Vec3 f_drift = sign * pf.f_drift[k];
-      fd += f_drift;
-      td += b.cross(f_drift);
+    add_cross(tc, b, f_close);
+    fd += f_drift;
+    add_cross(td, b, f_drift);
+    if (s == kClosed) {
+      const Vec3 f_open = sign * pf.f_open[k];
+      fo += f_open;
+      add_cross(to, b, f_open);
     }
-    if (s == kTouching && (pf.damp_n[k] != 0.0 || pf.damp_t[k] != 0.0)) {
-      if constexpr (Sphere) damping.add(pf.damp_n[k], pf.damp_t[k], pf.normal[k], b);
-      else add_damping(damping, pf.damp_n[k], pf.damp_t[k], pf.normal[k], b);
-      damped = true;
-    }
-    if (s == kOpened) continue;
-    const Vec3 f_open = sign * pf.f_open[k];
-    fo += f_open;
-    to += b.cross(f_open);
   }
+  fc += ft, fo += ft, tc += tt, to += tt;
   if (damped) {
     // The dashpots implicit in v_{n+1}: the closing kick is M v_{n+1} = M v_{n+1/2} + dt/2 F,
     // F the forces at v_{n+1}; they were evaluated at the guess g (predict()). One step of

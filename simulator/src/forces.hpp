@@ -9,13 +9,15 @@
 //    particle with its damping matrix (its own contacts' dashpots, doubled between two free
 //    bodies: a majorant of the bed's), which is stable for any damping and any number of
 //    contacts on a particle (docs/contact-model.md). On the step a contact closes or opens, its
-//    normal dashpot sees the pair's own implicit prediction instead (dashpot_normal_speed in
-//    forces.cpp) and stays out of the damping matrix;
+//    normal dashpot sees the pair's own implicit prediction instead (forces.cpp) and stays out of
+//    the damping matrix;
 //  * on the step where a contact closes or opens, its force is integrated only over the part of
 //    the step the contact existed (trapezoid over that fraction: the elastic part runs linearly
-//    from 0, the dashpot jumps). The force used to close the step then differs from the one that
-//    opens the next, so each pair yields two forces, `close` and `open`; they are equal except on
-//    those steps.
+//    from 0, the dashpot jumps; the instant from the relative normal motion within the step). The
+//    force used to close the step then differs from the one that opens the next, so each pair
+//    yields two forces, `close` and `open`; they are equal except on those steps. Verlet's drift
+//    x_{n+1} = x_n + dt v_n + dt^2/2 a_n misses what that force does to the positions within the
+//    step; `f_drift` holds it, and the next drift adds it (State::shift, State::turn).
 #pragma once
 
 #include "contact.hpp"

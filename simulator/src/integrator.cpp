@@ -2,6 +2,7 @@
 
 #include "rigid_body.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace tumbler {
@@ -53,19 +54,18 @@ void move_wall(const Model& model, State& state) {
 
 void predict(const Model& model, const State& state, Predicted& pred) {
   const int n = state.n(), nb = state.n_bulk;
-  const double dt = model.dt;
+  const double h = 0.5 * model.dt;
   pred.v.resize(n);
   pred.w.resize(n);
-#pragma omp parallel for schedule(static) if (n >= kParallelMin)
-  for (int p = 0; p < n; ++p) {
-    if (p < nb) {  // v_n + dt a_n (state.v holds v_{n+1/2} = v_n + dt/2 a_n)
-      pred.v[p] = state.v[p] + 0.5 * dt * state.a[p];
-      pred.w[p] = state.w[p] + 0.5 * dt * state.alpha[p];
-    } else {
-      pred.v[p] = state.v[p];
-      pred.w[p] = state.w[p];
-    }
+  // The bulk in its own loop, split between the threads as every other loop over the bulk, so
+  // each thread writes the guesses of the particles whose pairs and sums it handles.
+#pragma omp parallel for schedule(static) if (nb >= kParallelMin)
+  for (int p = 0; p < nb; ++p) {  // v_n + dt a_n (state.v holds v_{n+1/2} = v_n + dt/2 a_n)
+    pred.v[p] = state.v[p] + h * state.a[p];
+    pred.w[p] = state.w[p] + h * state.alpha[p];
   }
+  std::copy(state.v.begin() + nb, state.v.end(), pred.v.begin() + nb);  // fixed: as moved
+  std::copy(state.w.begin() + nb, state.w.end(), pred.w.begin() + nb);
 }
 
 namespace {
