@@ -38,7 +38,7 @@ constexpr std::int32_t kCheckpointMajor = 1;
 constexpr std::int32_t kCheckpointMinor = 6;  // 1.1: orientations, pair warm starts; 1.2: insertion
                                               // rounds; 1.3: pair gap bounds; 1.4: pair_f_prev the
                                               // whole force; 1.5: energy guard; 1.6: the drift
-                                              // missed on the last step (shift, turn)
+                                              // missed on the last step (shift, turn), bulk ids
 constexpr const char* kKind = "tumbler-checkpoint";
 
 static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 arrays are written as [n, 3] doubles");
@@ -183,6 +183,7 @@ const Field kFields[] = {
     member<&State::x_ref>("x_ref"),
     since(1, member<&State::q>("q")),
     member<&State::n_bulk>("n_bulk"),
+    since(6, member<&State::id>("id")),
     pair_count("n_pairs"),
     pair_member<&Pair::i>("pair_i"),
     pair_member<&Pair::j>("pair_j"),

@@ -8,6 +8,7 @@
 #include <numbers>
 #include <random>
 #include <sstream>
+#include <stdexcept>
 
 namespace tumbler {
 
@@ -110,6 +111,8 @@ int insert_particles(const Model& model, State& state) {
   for (std::size_t s = 0; s < counts.size(); ++s) counts[s] -= placed[s];
 
   // New order: explicit bulk, inserted bulk, fixed.
+  if (!state.id.empty())  // reorder.hpp renumbers only after the insertion stage
+    throw std::logic_error("insertion into a renumbered bulk (State::id set)");
   State old = state;
   const int nb_old = old.n_bulk, n_ins = static_cast<int>(pos.size());
   state.resize(old.n() + n_ins);

@@ -3,6 +3,7 @@
 #include "insertion.hpp"
 #include "integrator.hpp"
 #include "neighbor.hpp"
+#include "reorder.hpp"
 
 #include <cmath>
 #include <limits>
@@ -87,12 +88,14 @@ void Simulation::evaluate_forces() {
     failure_ = buf;
     if (fc.max_overlap_pair >= 0) {  // which pair, for a reproduction
       const Pair& p = state_.pairs[static_cast<std::size_t>(fc.max_overlap_pair)];
-      auto body = [&](int id) {
-        const Vec3& x = state_.x[id];
-        const Eigen::Quaterniond& q = state_.q[id];
+      auto body = [&](int slot) {
+        const Vec3& x = state_.x[slot];
+        const Eigen::Quaterniond& q = state_.q[slot];
         char b[200];
-        std::snprintf(b, sizeof b, "%d (%s) at [%.6g, %.6g, %.6g] q [%.6g, %.6g, %.6g, %.6g]", id,
-                      model_.species[state_.species[id]].name.c_str(), x.x(), x.y(), x.z(), q.w(), q.x(), q.y(), q.z());
+        std::snprintf(b, sizeof b, "%d (%s) at [%.6g, %.6g, %.6g] q [%.6g, %.6g, %.6g, %.6g]",
+                      particle_id(state_, slot),
+                      model_.species[state_.species[slot]].name.c_str(), x.x(), x.y(), x.z(), q.w(), q.x(), q.y(),
+                      q.z());
         return std::string(b);
       };
       failure_ += "; between particles " + body(p.i) + " and " + body(p.j);
@@ -110,6 +113,10 @@ void Simulation::prime_forces() {
 }
 
 void Simulation::step() {
+  if (state_.stage != Stage::Insert && state_.n_bulk >= kParallelMin && state_.step % kReorderInterval == 0) {
+    ScopedTimer t(times_, Timer::Neighbor);  // the list is rebuilt in evaluate_forces below
+    reorder_bulk(model_, state_);
+  }
   {
     ScopedTimer t(times_, Timer::Integration);
     kick_drift(model_, state_);
@@ -275,11 +282,13 @@ std::vector<ContactRecord> Simulation::contacts() const {
   for (std::size_t k = 0; k < state_.pairs.size(); ++k) {
     const unsigned char st = pair_forces_.state[k];
     if (st != kTouching && st != kClosed) continue;
+    const Pair& p = state_.pairs[k];
     ContactRecord c;
-    c.i = state_.pairs[k].i;
-    c.j = state_.pairs[k].j;
-    c.point = state_.x[c.i] + pair_forces_.b_i[k];
+    c.i = particle_id(state_, p.i);
+    c.j = particle_id(state_, p.j);
+    c.point = state_.x[p.i] + pair_forces_.b_i[k];
     c.force = pair_forces_.f_open[k];
+    if (c.i > c.j) std::swap(c.i, c.j), c.force = -c.force;  // ids in file order: i < j
     out.push_back(c);
   }
   return out;

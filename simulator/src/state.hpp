@@ -1,5 +1,7 @@
-// The mutable state of a simulation. Arrays are indexed by particle id; bulk (integrated)
-// particles come first, [0, n_bulk), fixed (wall) particles after them, [n_bulk, n).
+// The mutable state of a simulation. Arrays are indexed by storage slot; bulk (integrated)
+// particles come first, [0, n_bulk), fixed (wall) particles after them, [n_bulk, n). A slot is the
+// particle's id until the bulk is first renumbered in space (reorder.hpp); from then on `id` maps
+// bulk slots to ids.
 #pragma once
 
 #include "model.hpp"
@@ -54,6 +56,8 @@ struct State {
                                    // (spheres and wall particles keep the identity)
 
   int n_bulk = 0;
+  std::vector<int> id;             // [n_bulk] the id of the bulk particle in each slot (empty:
+                                   // slot = id; reorder.hpp)
 
   // Verlet list
   std::vector<Pair> pairs;         // sorted by (i, j)

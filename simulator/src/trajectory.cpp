@@ -185,11 +185,14 @@ void write_tumbler(h5::Group& root, const Model& m) {
   write_species(g, m);
 }
 
-// Per-particle constants of particles [first, first + count).
+// Per-particle constants of particles [first, first + count), in id order (reorder.hpp).
 void write_particle_constants(h5::Group& g, const Model& m, const State& s, int first, int count) {
+  std::vector<int> slot(static_cast<std::size_t>(s.id.size()));  // slot[id]
+  for (std::size_t p = 0; p < s.id.size(); ++p) slot[static_cast<std::size_t>(s.id[p])] = static_cast<int>(p);
   std::vector<std::int32_t> species;
   std::vector<double> mass, radius;
-  for (int p = first; p < first + count; ++p) {
+  for (int q = first; q < first + count; ++q) {
+    const int p = q < s.n_bulk && !slot.empty() ? slot[static_cast<std::size_t>(q)] : q;
     const int sp = s.species[p];
     species.push_back(sp);
     mass.push_back(m.species[sp].mass);
@@ -325,6 +328,7 @@ struct TrajectoryWriter::Impl {
   std::int64_t rows = 0;   // contact rows written
   bool broken = false;     // a write failed half-way; the writer refuses further frames
   std::vector<double> quat;  // scratch: one frame of orientations as [w, x, y, z]
+  std::vector<Vec3> vec;     // scratch: one frame of a bulk vector in id order
 
   // Close and reopen the file (after a flush: nothing is dirty, so nothing is written but what a
   // flush writes) to drop the metadata cache.
@@ -514,13 +518,22 @@ void TrajectoryWriter::write_frame(const Model& model, const State& state,
     m.rows += static_cast<std::int64_t>(contacts.size());
   }
   l.contacts.offset.append(m.rows);
-  l.position.value.append(flat(state.x), 1);
-  l.velocity.value.append(flat(state.v), 1);
-  l.angular_velocity.value.append(flat(state.w), 1);
+  // The bulk in id order (reorder.hpp); the wall is never renumbered.
+  const bool renumbered = !state.id.empty();
+  auto by_id = [&](const std::vector<Vec3>& a) {
+    if (!renumbered) return flat(a);
+    m.vec.resize(static_cast<std::size_t>(m.n_bulk));
+    for (int p = 0; p < m.n_bulk; ++p) m.vec[static_cast<std::size_t>(state.id[p])] = a[p];
+    return flat(m.vec);
+  };
+  l.position.value.append(by_id(state.x), 1);
+  l.velocity.value.append(by_id(state.v), 1);
+  l.angular_velocity.value.append(by_id(state.w), 1);
   m.quat.resize(4 * static_cast<std::size_t>(m.n_bulk));
   for (int p = 0; p < m.n_bulk; ++p) {  // [w, x, y, z]
     const Eigen::Quaterniond& q = state.q[p];
-    m.quat[4 * p] = q.w(), m.quat[4 * p + 1] = q.x(), m.quat[4 * p + 2] = q.y(), m.quat[4 * p + 3] = q.z();
+    const std::size_t r = 4 * static_cast<std::size_t>(renumbered ? state.id[p] : p);
+    m.quat[r] = q.w(), m.quat[r + 1] = q.x(), m.quat[r + 2] = q.y(), m.quat[r + 3] = q.z();
   }
   l.orientation.value.append(m.quat.data(), 1);
   l.wall_angle.value.append(state.wall_angle);

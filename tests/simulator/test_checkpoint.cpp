@@ -56,6 +56,7 @@ State make_state(int n_bulk, int n_fixed, int n_pairs, std::uint64_t seed) {
   State s;
   s.resize(n_bulk + n_fixed);
   s.n_bulk = n_bulk;
+  for (int p = n_bulk - 1; p >= 0; --p) s.id.push_back(p);  // a renumbered bulk (reorder.hpp)
   for (int p = 0; p < s.n(); ++p) {
     s.species[p] = p < n_bulk ? static_cast<int>(rng() % 3) : 3;
     for (auto* arr : {&s.x, &s.v, &s.w, &s.a, &s.alpha, &s.a_prev, &s.alpha_prev, &s.shift, &s.turn, &s.x_ref,
@@ -130,6 +131,7 @@ void expect_identical(const State& a, const State& b) {
   expect_bits(a.x_at_build, b.x_at_build, "x_at_build");
   expect_bits(a.q, b.q, "q");
   EXPECT_EQ(a.n_bulk, b.n_bulk);
+  EXPECT_EQ(a.id, b.id);
   ASSERT_EQ(a.pairs.size(), b.pairs.size());
   for (std::size_t k = 0; k < a.pairs.size(); ++k) {
     EXPECT_EQ(a.pairs[k].i, b.pairs[k].i);
@@ -160,7 +162,7 @@ void expect_identical(const State& a, const State& b) {
 TEST(Checkpoint, StateFieldsAreKnown) {
   // If this fails, State gained (or lost) a field: add it to kFields in checkpoint.cpp and to
   // expect_identical / make_state here, then update the size below.
-  EXPECT_EQ(sizeof(State), 496u);  // x86-64, libstdc++
+  EXPECT_EQ(sizeof(State), 520u);  // x86-64, libstdc++
   EXPECT_EQ(sizeof(Pair), 96u);     // and Pair: add new members to the pair_member lines
 }
 
