@@ -192,9 +192,17 @@ def verdict(ctx, p, coll, gas, cols, ms_per_tc, ok, cost):
         lines.append(f" At t_c/{DEFAULT_K} the time step's error in e ({fmt(e_err, 2)}) is "
                      f"{fmt(impact[fine] / 2 / e_err, 2)}× below that Δt-independent error of the spheroid contact, so a "
                      f"smaller Δt buys little accuracy in spheroid flows for its cost: **the default Δt = t_c/{DEFAULT_K} "
-                     f"stands**. Where e and t_c must hold to 1e-3 at e = 0.1 (issue 2's target), t_c/{fine} is needed "
-                     f"({fmt(at[fine], 2)}).")
+                     f"stands**.")
     else:
         lines.append(f" At t_c/{DEFAULT_K} the time step's error in e ({fmt(e_err, 2)}) is not below the spheroid "
                      "contact's own error: a smaller default Δt would be worth considering.")
+    # Issue 2's target: e and t_c to 1e-3 at e = 0.1; the coarsest measured step that holds it.
+    holding = [K for K in sorted(p["fractions"]) if at[K] < 1e-3]
+    if holding:
+        lines.append(f" Issue 2's 1e-3 in e and t_c at e = {e:g}: the coarsest measured step that holds it is "
+                     f"t_c/{holding[0]} ({fmt(at[holding[0]], 2)})"
+                     + (f"; at the default, {fmt(at[DEFAULT_K], 2)}." if DEFAULT_K in holding else
+                        "; the default does not."))
+    else:
+        lines.append(f" Issue 2's 1e-3 in e and t_c at e = {e:g} holds at none of the measured steps.")
     return "".join(lines) + "\n"

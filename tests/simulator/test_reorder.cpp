@@ -1,6 +1,8 @@
 // Renumbering the bulk along a space-filling curve (reorder.hpp): the dynamics and every file see
 // the same particles, only the storage order changes.
+#include "checkpoint.hpp"
 #include "reorder.hpp"
+#include "sim_fixtures.hpp"
 #include "scene.hpp"
 #include "h5.hpp"
 #include "simulation.hpp"
@@ -8,8 +10,11 @@
 #include "trajectory.hpp"
 
 #include <gtest/gtest.h>
+#include <omp.h>
 
 #include <algorithm>
+#include <cstring>
+#include <random>
 #include <set>
 #include <tuple>
 
@@ -68,7 +73,9 @@ TEST(Reorder, RenumbersSpatiallyAndKeepsEveryParticle) {
   EXPECT_EQ(s.pairs.size(), pairs);
   for (std::size_t k = 0; k < s.pairs.size(); ++k) {
     EXPECT_LT(s.pairs[k].i, s.pairs[k].j);
-    if (k > 0) EXPECT_TRUE(std::tie(s.pairs[k - 1].i, s.pairs[k - 1].j) < std::tie(s.pairs[k].i, s.pairs[k].j));
+    if (k > 0) {
+      EXPECT_TRUE(std::tie(s.pairs[k - 1].i, s.pairs[k - 1].j) < std::tie(s.pairs[k].i, s.pairs[k].j));
+    }
   }
   // Spatial order: bulk contacts between the two halves of the slots (the two threads' shares)
   // are about half of them before, and only those along the halves' common surface after (0.20
@@ -149,4 +156,42 @@ TEST(Reorder, TrajectoryAndContactsAreWrittenById) {
     return h5::File::open(path, h5::Access::Read).root().group("particles").group("bulk").read<std::int32_t>("species");
   };
   EXPECT_EQ(species(pa), species(pb));
+}
+
+TEST(Reorder, KilledAndResumedAcrossRenumberingsIsBitIdentical) {
+  // A periodic gas of 1100 spheres (enough for the renumbering, kParallelMin = 1024) with friction
+  // and damping, run 2500 steps straight and as 1500 + checkpoint + 1000: the renumberings at
+  // steps 0, 1000 and 2000 fall on both sides of the checkpoint. One thread: ctest runs tests side
+  // by side, and 2-thread processes on busy cores wait at every barrier.
+  const int threads = omp_get_max_threads();
+  omp_set_num_threads(1);
+  const ContactLaw law = tumbler::testing::law_from(0.5, 0.05, 0.25, 0.5);
+  const Model m = tumbler::testing::box_model({tumbler::testing::sphere("s", 0.5, 0.5)}, law, 1e-3, Vec3(0, 0, 0),
+                                              Vec3(13, 13, 13), {true, true, true}, Vec3::Zero(), 10.0);
+  std::vector<tumbler::testing::P> ps;
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int k = 0; k < 1100; ++k) {  // a jittered lattice of spacing 1.18 > one diameter
+    const Vec3 x(1.18 * (k % 11) + 0.6, 1.18 * ((k / 11) % 10) + 0.6, 1.18 * (k / 110) + 0.6);
+    ps.push_back({0, x, Vec3(u(rng), u(rng), u(rng))});
+  }
+  std::shuffle(ps.begin(), ps.end(), rng);  // insertion order: random in space
+  State s0 = tumbler::testing::make_state(m, ps);
+  s0.stage = Stage::Run;
+  Simulation straight(m, s0);
+  for (int k = 0; k < 2500; ++k) straight.step();
+  ASSERT_FALSE(straight.state().id.empty());  // renumbered
+  TempDir dir;
+  Simulation first(m, s0);
+  for (int k = 0; k < 1500; ++k) first.step();
+  write_checkpoint(dir / "c.h5", m, first.state());
+  Simulation resumed(m, read_checkpoint(dir / "c.h5").state);
+  for (int k = 0; k < 1000; ++k) resumed.step();
+  const State &a = straight.state(), &b = resumed.state();
+  EXPECT_EQ(a.id, b.id);
+  ASSERT_EQ(a.x.size(), b.x.size());
+  EXPECT_EQ(std::memcmp(a.x.data(), b.x.data(), a.x.size() * sizeof(Vec3)), 0);
+  EXPECT_EQ(std::memcmp(a.v.data(), b.v.data(), a.v.size() * sizeof(Vec3)), 0);
+  EXPECT_GT(straight.counters().contacts_last, 0);
+  omp_set_num_threads(threads);
 }
