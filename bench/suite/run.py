@@ -99,7 +99,7 @@ def run_section(name, ctx, stamp):
     return text
 
 
-def header(args, stamp):
+def header(args, stamp, rev):
     only = f" --only {' --only '.join(args.only)}" if args.only else ""
     return (
         "# Benchmarks: run time against error\n\n"
@@ -109,7 +109,7 @@ def header(args, stamp):
         f"- Last run: {stamp}, `run.py --build {args.build} --out {args.out}{only}"
         f"{' --quick' if args.quick else ''} --threads {args.threads}`\n"
         f"- Machine: {machine()}\n"
-        f"- Commit: {commit()}\n\n")
+        f"- Commit: {rev}\n\n")
 
 
 def main():
@@ -136,7 +136,8 @@ def main():
     md_path = os.path.join(args.out, "benchmarks.md")
     kept = kept_sections(md_path) if args.only else {}
     ctx = Context(args.build, args.out, args.quick, args.threads)
-    stamp = f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, commit {commit()}"
+    rev = commit()  # before the sections write their figures
+    stamp = f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, commit {rev}"
     ctx.order = SECTIONS
     decisions_path = os.path.join(args.out, DECISIONS)
     ctx.kept_decisions = {n: d for n, d in kept_decisions(decisions_path).items()
@@ -150,7 +151,7 @@ def main():
         except Exception:
             traceback.print_exc()
             fail(f"section {name} failed (traceback above)")
-    body = header(args, stamp)
+    body = header(args, stamp, rev)
     for name in SECTIONS:
         text = parts.get(name, kept.get(name))
         if text is not None:
