@@ -111,23 +111,20 @@ TEST(SphereKernel, GeometryOnLineOfCentres) {
 // t_c 5.7e-4, e 3.7e-4 at e = 0.1; 2.0e-4, 1.0e-4 at e = 0.5; fixed partner 2.2e-4, 6.8e-5 at
 // e = 0.1. Verlet with the half-step velocity in the dashpot, as most DEM codes, misses e = 0.1 by
 // 13 %.
-TEST(Collision, SphereSphereMatchesAnalyticAtTcOver50) {
+namespace {
+void expect_analytic_at_tc_over_50(bool fixed) {
   for (double e : {0.1, 0.5, 0.9}) {
-    const PhaseScan r = scan_phases(e, 50, false);
-    std::printf("e=%.1f free: tc/50 err t_c %.2e e %.2e\n", e, r.err_t, r.err_e);
+    const PhaseScan r = scan_phases(e, 50, fixed);
+    std::printf("e=%.1f %s: tc/50 err t_c %.2e e %.2e\n", e, fixed ? "fixed" : "free", r.err_t, r.err_e);
     EXPECT_LT(r.err_t, 1e-3) << "e = " << e;
     EXPECT_LT(r.err_e, 1e-3) << "e = " << e;
   }
 }
+}  // namespace
 
-TEST(Collision, SphereFixedSphereMatchesAnalyticAtTcOver50) {
-  for (double e : {0.1, 0.5, 0.9}) {
-    const PhaseScan r = scan_phases(e, 50, true);
-    std::printf("e=%.1f fixed: tc/50 err t_c %.2e e %.2e\n", e, r.err_t, r.err_e);
-    EXPECT_LT(r.err_t, 1e-3) << "e = " << e;
-    EXPECT_LT(r.err_e, 1e-3) << "e = " << e;
-  }
-}
+TEST(Collision, SphereSphereMatchesAnalyticAtTcOver50) { expect_analytic_at_tc_over_50(false); }
+
+TEST(Collision, SphereFixedSphereMatchesAnalyticAtTcOver50) { expect_analytic_at_tc_over_50(true); }
 
 TEST(Collision, SecondOrderAndIndependentOfWhereInAStepContactsOpenOrClose) {
   // The steps a contact closes or opens are integrated over the part of the step it exists, with
