@@ -16,10 +16,6 @@ void PairForces::resize(std::size_t n) {
   state.resize(n);
 }
 
-namespace {
-
-}  // namespace
-
 void PairClasses::build(const Model& model, const State& state) {
   for (auto& v : of) v.clear();
   for (std::size_t k = 0; k < state.pairs.size(); ++k) {
@@ -121,9 +117,13 @@ NormalMotion normal_motion(const Model& model, const State& state, const Pair& p
 }
 
 // The first tau in [0, dt] where delta0 + u0 tau + c2 tau^2 crosses 0 (delta0 and the value at
-// dt of opposite signs); the straight line through the two ends if the parabola has no root there.
+// dt of opposite signs); the straight line through the two ends if the parabola has no root there,
+// clamped to [0, dt]; 0 if the two ends are equal (a pair found overlapping at both: from the
+// start).
 double crossing_time(double delta0, double u0, double c2, double dt) {
-  const double linear = std::clamp(-delta0 / (u0 + c2 * dt), 0.0, dt);
+  const double slope = u0 + c2 * dt;
+  if (!(slope != 0.0)) return 0.0;
+  const double linear = std::clamp(-delta0 / slope, 0.0, dt);
   const double disc = u0 * u0 - 4.0 * c2 * delta0;
   if (c2 == 0.0 || disc < 0.0) return linear;
   const double q = -0.5 * (u0 + std::copysign(std::sqrt(disc), u0));
@@ -217,8 +217,10 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         //   u_{n+1} = u_touch + dt_in alpha_n + dt_in / 2 w (F_touch + F_el - gamma_n u_{n+1}),
         // dt_in = inside dt, the other forces on the two bodies held at t_n. F_el is taken at
         // the overlap corrected by the drift this force causes within the step (below), which
-        // Verlet's drift missed. The dashpot is then held fixed in the kick (no damping matrix).
-        // With the drift added, taking this speed from the whole half kick instead (as before the
+        // Verlet's drift missed. The dashpot is then held fixed in the kick (no damping matrix);
+        // being implicit in u_{n+1} it is stable for any stiffness and lever arm (an explicit
+        // predictor is not: for thin discs, whose rim contacts act through lever arms of the disc
+        // radius, the Adams-Bashforth predictor went unstable at t_c/50). With the drift added, taking this speed from the whole half kick instead (as before the
         // drift was) leaves an error in e linear in the phase of the touch (-5e-3 to +1.4e-3 at
         // e = 0.1, t_c/50; docs/contact-model.md).
         Vec3 xi_touch = Vec3::Zero();
