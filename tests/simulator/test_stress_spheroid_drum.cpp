@@ -4,10 +4,11 @@
 // and an iteration histogram that accounts for every kernel call.
 //
 // The drum is smaller than the paper's (R = 8, 300 + 300 particles, the same wall, Froude number
-// and depth) so that 10^6 steps fit a test. The contacts are stiffer (t_c = 0.005, dt = 1e-4):
+// and depth) so that 10^6 steps fit a test. The contacts are stiffer (t_c = 0.004, dt = 8e-5):
 // at the paper's t_c = 0.05 the overlap of an avalanching grain is a few percent of the radius,
 // which is ~50 % of a disc's half-thickness at AR = 0.1 (docs/performance.md has the figures); 2 %
-// of the smallest semi-axis needs contacts about 100 times stiffer.
+// of the smallest semi-axis needs contacts over 100 times stiffer. (At t_c = 0.005 the AR 0.1
+// drum reached 2.16 %: a disc driven into a wall sphere at an approach speed of about 1.3.)
 #include "pair_kernels.hpp"
 #include "scene.hpp"
 #include "simulation.hpp"
@@ -31,7 +32,7 @@ void stress_drum(double ar) {
                                    {"drum.radius", "8"},
                                    {"drum.n_spheres", "300"},
                                    {"drum.n_spheroids", "300"},
-                                   {"contact.collision_time", "0.005"},
+                                   {"contact.collision_time", "0.004"},
                                    {"fill.settle_min_time", "5"}});
   const Model& m = scene.model;
   const Species& sp = m.species[1];
