@@ -10,8 +10,10 @@
 // Adding a State field is one line in kFields below (name and member pointer, and the minor
 // version that added it); the same line writes and reads it. Files of an older minor version are
 // read with State's defaults for the fields they lack (spheres-only 1.0 files: identity
-// orientations; before 1.6 no missed drift; pair gaps 0, i.e. evaluate; before 1.4 pair_f_prev held only the non-elastic
-// part of the force: such a file resumes with a one-step O(dt^2) error in the pairs in contact). Types handled by put/get: int, bool, Stage, std::int64_t, double,
+// orientations; pair gaps 0, i.e. evaluate; before 1.4 pair_f_prev held only the non-elastic
+// part of the force: such a file resumes with a one-step O(dt^2) error in the pairs in contact;
+// before 1.6 no missed drift and slots = ids). Datasets a version no longer reads (a_prev and
+// alpha_prev before 1.6) are ignored. Types handled by put/get: int, bool, Stage, std::int64_t, double,
 // std::string, std::vector<int>, std::vector<Vec3>, std::vector<Quaterniond>, and vectors of
 // Pair members.
 //
@@ -38,7 +40,8 @@ constexpr std::int32_t kCheckpointMajor = 1;
 constexpr std::int32_t kCheckpointMinor = 6;  // 1.1: orientations, pair warm starts; 1.2: insertion
                                               // rounds; 1.3: pair gap bounds; 1.4: pair_f_prev the
                                               // whole force; 1.5: energy guard; 1.6: the drift
-                                              // missed on the last step (shift, turn), bulk ids
+                                              // missed on the last step (shift, turn), bulk ids;
+                                              // a_prev, alpha_prev dropped (unused)
 constexpr const char* kKind = "tumbler-checkpoint";
 
 static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 arrays are written as [n, 3] doubles");
@@ -176,8 +179,6 @@ const Field kFields[] = {
     member<&State::w>("w"),
     member<&State::a>("a"),
     member<&State::alpha>("alpha"),
-    member<&State::a_prev>("a_prev"),
-    member<&State::alpha_prev>("alpha_prev"),
     since(6, member<&State::shift>("shift")),
     since(6, member<&State::turn>("turn")),
     member<&State::x_ref>("x_ref"),

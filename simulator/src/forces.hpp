@@ -45,8 +45,9 @@ enum PairState : unsigned char {
 };
 struct PairForces {
   std::vector<Vec3> f_open, f_close;       // force on i
-  // On the steps a contact closes or opens: the drift velocity Verlet missed, as a force on i,
-  // (the moment of the step's force about t_{n+1}, less Verlet's dt^2/2 F_n) / (dt^2/2).
+  // On the steps a contact closes or opens: the drift Verlet missed, as the force on i that gives
+  // it over dt^2/2: (the moment of the step's force about t_{n+1}, less Verlet's dt^2/2 F_n) /
+  // (dt^2/2).
   std::vector<Vec3> f_drift;
   std::vector<Vec3> b_i, b_j;              // branch vectors, centre -> contact point (torques)
   std::vector<Vec3> normal;                // contact normal (i -> j)

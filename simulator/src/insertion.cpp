@@ -124,8 +124,6 @@ int insert_particles(const Model& model, State& state) {
     state.q[dst] = old.q[src];
     state.a[dst] = old.a[src];
     state.alpha[dst] = old.alpha[src];
-    state.a_prev[dst] = old.a_prev[src];
-    state.alpha_prev[dst] = old.alpha_prev[src];
     state.shift[dst] = old.shift[src];
     state.turn[dst] = old.turn[src];
     state.x_ref[dst] = old.x_ref[src];
@@ -146,8 +144,8 @@ int insert_particles(const Model& model, State& state) {
   // first round). Fixed ids moved up by n_ins; the list (sorted by (i, j) still) keeps its history
   // and is rebuilt at the next force evaluation.
   for (int q = 0; q < n_ins; ++q) {
-    state.a[nb_old + q] = state.a_prev[nb_old + q] = model.gravity;
-    state.alpha[nb_old + q] = state.alpha_prev[nb_old + q] = Vec3::Zero();
+    state.a[nb_old + q] = model.gravity;
+    state.alpha[nb_old + q] = Vec3::Zero();
   }
   for (Pair& pr : state.pairs)
     if (pr.j >= nb_old) pr.j += n_ins;

@@ -90,8 +90,6 @@ void kick(const Model& model, State& state, const ParticleForces& pf) {
     state.shift[p] = (c / s.mass) * pf.f_drift[p];
     state.turn[p] = s.is_sphere() ? Vec3::Zero() : Vec3(c * inverse_inertia_times(state.q[p], s.inertia_body, pf.t_drift[p]));
     state.w[p] += h * angular_accel(s, state.q[p], pf.t_close[p]);
-    state.a_prev[p] = state.a[p];
-    state.alpha_prev[p] = state.alpha[p];
     state.a[p] = accel(model, s, pf.f_open[p]);
     state.alpha[p] = angular_accel(s, state.q[p], pf.t_open[p]);
   }
@@ -100,8 +98,8 @@ void kick(const Model& model, State& state, const ParticleForces& pf) {
 void set_accelerations(const Model& model, State& state, const ParticleForces& pf) {
   for (int p = 0; p < state.n_bulk; ++p) {
     const Species& s = model.species[state.species[p]];
-    state.a[p] = state.a_prev[p] = accel(model, s, pf.f_open[p]);
-    state.alpha[p] = state.alpha_prev[p] = angular_accel(s, state.q[p], pf.t_open[p]);
+    state.a[p] = accel(model, s, pf.f_open[p]);
+    state.alpha[p] = angular_accel(s, state.q[p], pf.t_open[p]);
   }
 }
 

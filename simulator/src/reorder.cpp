@@ -54,7 +54,7 @@ bool reorder_bulk(const Model& model, State& s) {
     s.id.resize(nb);
     std::iota(s.id.begin(), s.id.end(), 0);
   }
-  for (auto* a : {&s.x, &s.v, &s.w, &s.a, &s.alpha, &s.a_prev, &s.alpha_prev, &s.shift, &s.turn, &s.x_ref,
+  for (auto* a : {&s.x, &s.v, &s.w, &s.a, &s.alpha, &s.shift, &s.turn, &s.x_ref,
                   &s.x_at_build})
     permute(*a, order);
   permute(s.species, order);

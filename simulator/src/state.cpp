@@ -14,7 +14,7 @@ const char* stage_name(Stage s) {
 
 void State::resize(int n) {
   species.resize(n, 0);
-  for (auto* arr : {&x, &v, &w, &a, &alpha, &a_prev, &alpha_prev, &shift, &turn, &x_ref, &x_at_build})
+  for (auto* arr : {&x, &v, &w, &a, &alpha, &shift, &turn, &x_ref, &x_at_build})
     arr->resize(n, Vec3::Zero());
   q.resize(n, Eigen::Quaterniond::Identity());
 }

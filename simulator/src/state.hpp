@@ -43,9 +43,6 @@ struct State {
   std::vector<Vec3> w;             // angular velocity
   std::vector<Vec3> a;             // acceleration of the last force evaluation (opening half-kick)
   std::vector<Vec3> alpha;         // angular acceleration, likewise
-  std::vector<Vec3> a_prev;        // acceleration one step earlier (kept in checkpoints; unused by
-                                   // the integrator since the dashpots went implicit, 2026-12-13)
-  std::vector<Vec3> alpha_prev;
   // The drift Verlet missed on the last step, where contacts closed or opened within it
   // (forces.hpp, PairForces::f_drift): kick() sets it, the next drift adds it, and the next force
   // pass counts it in its gap bounds. Bulk only (0 for fixed particles).

@@ -59,7 +59,7 @@ State make_state(int n_bulk, int n_fixed, int n_pairs, std::uint64_t seed) {
   for (int p = n_bulk - 1; p >= 0; --p) s.id.push_back(p);  // a renumbered bulk (reorder.hpp)
   for (int p = 0; p < s.n(); ++p) {
     s.species[p] = p < n_bulk ? static_cast<int>(rng() % 3) : 3;
-    for (auto* arr : {&s.x, &s.v, &s.w, &s.a, &s.alpha, &s.a_prev, &s.alpha_prev, &s.shift, &s.turn, &s.x_ref,
+    for (auto* arr : {&s.x, &s.v, &s.w, &s.a, &s.alpha, &s.shift, &s.turn, &s.x_ref,
                       &s.x_at_build})
       (*arr)[p] = random_vec();
     s.q[p] = Eigen::Quaterniond(random_double(), random_double(), random_double(), random_double());
@@ -123,8 +123,6 @@ void expect_identical(const State& a, const State& b) {
   expect_bits(a.w, b.w, "w");
   expect_bits(a.a, b.a, "a");
   expect_bits(a.alpha, b.alpha, "alpha");
-  expect_bits(a.a_prev, b.a_prev, "a_prev");
-  expect_bits(a.alpha_prev, b.alpha_prev, "alpha_prev");
   expect_bits(a.shift, b.shift, "shift");
   expect_bits(a.turn, b.turn, "turn");
   expect_bits(a.x_ref, b.x_ref, "x_ref");
@@ -162,7 +160,7 @@ void expect_identical(const State& a, const State& b) {
 TEST(Checkpoint, StateFieldsAreKnown) {
   // If this fails, State gained (or lost) a field: add it to kFields in checkpoint.cpp and to
   // expect_identical / make_state here, then update the size below.
-  EXPECT_EQ(sizeof(State), 520u);  // x86-64, libstdc++
+  EXPECT_EQ(sizeof(State), 472u);  // x86-64, libstdc++
   EXPECT_EQ(sizeof(Pair), 96u);     // and Pair: add new members to the pair_member lines
 }
 
