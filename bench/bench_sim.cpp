@@ -75,10 +75,11 @@ int main(int argc, char** argv) {
     if (skin > 0) timed.skin = skin;
     Simulation sim(timed, start);
     const auto t0 = std::chrono::steady_clock::now();
-    double contacts = 0;
+    double contacts = 0, pairs = 0;
     for (std::int64_t k = 0; k < steps; ++k) {
       sim.step();
       contacts += static_cast<double>(sim.counters().contacts_last);
+      pairs += static_cast<double>(sim.state().pairs.size());
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const StageTimes& t = sim.times();
@@ -101,6 +102,7 @@ int main(int argc, char** argv) {
     j["threads"] = threads;
     j["steps"] = steps;
     j["contacts"] = contacts / static_cast<double>(steps);
+    j["pairs"] = pairs / static_cast<double>(steps);  // in the neighbour list
     j["n_bulk"] = sim.state().n_bulk;
     j["n_wall"] = sim.state().n() - sim.state().n_bulk;
     j["aspect_ratio"] = ar;

@@ -171,7 +171,9 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
       // implicit in v_{n+1} from there, with each particle's damping matrix, for which a touching
       // pair gives its gammas, doubled between two free bodies (a majorant of the bed's).
       auto dashpot_velocity = [&] {
-        return relative_velocity(g.n, pred.v[i], pred.w[i], bi, pred.v[j], pred.w[j], bj);
+        const bool j_free = j < state.n_bulk;  // fixed: as moved
+        return relative_velocity(g.n, pred.v[i], pred.w[i], bi, j_free ? pred.v[j] : state.v[j],
+                                 j_free ? pred.w[j] : state.w[j], bj);
       };
       auto set_damping = [&] {
         const double kappa = j < state.n_bulk ? 2.0 : 1.0;

@@ -30,7 +30,7 @@
 
 namespace tumbler {
 
-// Per-particle velocities the dashpots see (v*, w*), [n].
+// The bulk's velocities the dashpots see (v*, w*), [n_bulk]; fixed particles' are their v and w.
 struct Predicted {
   std::vector<Vec3> v, w;
 };

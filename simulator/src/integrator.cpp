@@ -11,7 +11,7 @@ void kick_drift(const Model& model, State& state) {
   const double dt = model.dt, h = 0.5 * model.dt;
   const Domain& d = model.domain;
   const int nb = state.n_bulk;
-#pragma omp parallel for schedule(static) if (nb >= kParallelMin)
+#pragma omp for schedule(static) nowait
   for (int p = 0; p < nb; ++p) {
     state.v[p] += h * state.a[p];
     state.w[p] += h * state.alpha[p];
@@ -43,7 +43,7 @@ void move_wall(const Model& model, State& state) {
   const double cos_t = std::cos(state.wall_angle), sin_t = std::sin(state.wall_angle);
   const Vec3& c = model.wall.centre;
   const Vec3 w(0.0, om, 0.0);
-#pragma omp parallel for schedule(static) if (n >= kParallelMin)
+#pragma omp for schedule(static) nowait
   for (int p = state.n_bulk; p < n; ++p) {
     state.x[p] = rotate_about_y(c, state.x_ref[p], cos_t, sin_t);
     const Vec3 r = state.x[p] - c;
@@ -53,19 +53,28 @@ void move_wall(const Model& model, State& state) {
 }
 
 void predict(const Model& model, const State& state, Predicted& pred) {
-  const int n = state.n(), nb = state.n_bulk;
+  const int nb = state.n_bulk;
   const double h = 0.5 * model.dt;
-  pred.v.resize(n);
-  pred.w.resize(n);
-  // The bulk in its own loop, split between the threads as every other loop over the bulk, so
-  // each thread writes the guesses of the particles whose pairs and sums it handles.
-#pragma omp parallel for schedule(static) if (nb >= kParallelMin)
+#pragma omp for schedule(static)
   for (int p = 0; p < nb; ++p) {  // v_n + dt a_n (state.v holds v_{n+1/2} = v_n + dt/2 a_n)
     pred.v[p] = state.v[p] + h * state.a[p];
     pred.w[p] = state.w[p] + h * state.alpha[p];
   }
-  std::copy(state.v.begin() + nb, state.v.end(), pred.v.begin() + nb);  // fixed: as moved
-  std::copy(state.w.begin() + nb, state.w.end(), pred.w.begin() + nb);
+}
+
+void drift_and_predict(const Model& model, State& state, double wall_angle, Predicted& pred) {
+  state.wall_angle = wall_angle;
+  pred.v.resize(state.n_bulk);
+  pred.w.resize(state.n_bulk);
+  // One parallel region for the three loops. The bulk loops share one static schedule (the same
+  // thread takes particle p in both), so the predictor needs no barrier after the drift; the
+  // wall's loop is independent of both.
+#pragma omp parallel if (state.n_bulk >= kParallelMin)
+  {
+    kick_drift(model, state);
+    move_wall(model, state);
+    predict(model, state, pred);
+  }
 }
 
 namespace {

@@ -3,7 +3,7 @@
 //   kick_drift: v_{n+1/2} = v_n + dt/2 a_n;  x_{n+1} = x_n + dt v_{n+1/2}   (bulk; w likewise)
 //   move_wall:  fixed particles at the wall angle of t_{n+1}, with their rigid-body v and w
 //   predict:    the guess of v_{n+1} the dashpots are evaluated at, v* = v_n + dt a_n (forces.hpp)
-//   kick:       v_{n+1} = v_{n+1/2} + dt/2 a_close;  then a_{n-1} <- a_n, a_n <- a_open (the
+//   kick:       v_{n+1} = v_{n+1/2} + dt/2 a_close;  then a_n <- a_open (the
 //               forces hold the dashpots implicit in v_{n+1}: accumulate() in forces.hpp)
 // Spheroids: the kicks act on the world angular momentum L = I_world w (alpha = I_world^-1 T), and
 // the drift includes the exact free rotation of q and L (rigid_body.hpp). Spheres carry no
@@ -16,11 +16,17 @@
 
 namespace tumbler {
 
+// kick_drift, move_wall and predict are worksharing loops: inside a parallel region the team
+// shares each (no barrier after kick_drift and move_wall), outside one they run serially.
+// predict writes the bulk's guesses only, into pred sized [n_bulk] (fixed particles' are their
+// state.v and w).
 void kick_drift(const Model& model, State& state);
 void move_wall(const Model& model, State& state);
 void predict(const Model& model, const State& state, Predicted& pred);
+// The three, in one parallel region, the wall at `wall_angle` (the angle of t_{n+1}).
+void drift_and_predict(const Model& model, State& state, double wall_angle, Predicted& pred);
 void kick(const Model& model, State& state, const ParticleForces& pf);
-// Set a and alpha (and their previous values) from a force evaluation at the current state;
+// Set a and alpha from a force evaluation at the current state;
 // used once before the first step.
 void set_accelerations(const Model& model, State& state, const ParticleForces& pf);
 

@@ -106,6 +106,8 @@ void Simulation::evaluate_forces() {
 // Forces at the initial state, so the first half-kick has accelerations to use.
 void Simulation::prime_forces() {
   move_wall(model_, state_);
+  pred_.v.resize(state_.n_bulk);
+  pred_.w.resize(state_.n_bulk);
   predict(model_, state_, pred_);
   evaluate_forces();
   set_accelerations(model_, state_, particle_forces_);
@@ -119,11 +121,10 @@ void Simulation::step() {
   }
   {
     ScopedTimer t(times_, Timer::Integration);
-    kick_drift(model_, state_);
     const double t_next = static_cast<double>(state_.step + 1) * model_.dt;
-    if (state_.stage == Stage::Run) state_.wall_angle = state_.wall_omega * (t_next - state_.stage_start_time);
-    move_wall(model_, state_);
-    predict(model_, state_, pred_);
+    const double angle =
+        state_.stage == Stage::Run ? state_.wall_omega * (t_next - state_.stage_start_time) : state_.wall_angle;
+    drift_and_predict(model_, state_, angle, pred_);
   }
   evaluate_forces();
   {
