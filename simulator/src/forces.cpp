@@ -10,9 +10,9 @@
 namespace tumbler {
 
 void PairForces::resize(std::size_t n) {
-  for (auto* a : {&f_open, &f_close, &f_drift, &b_i, &b_j, &normal}) a->resize(n);
-  damp_n.resize(n);
-  damp_t.resize(n);
+  result.resize(n);
+  f_close.resize(n);
+  f_drift.resize(n);
   state.resize(n);
 }
 
@@ -177,9 +177,9 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
       };
       auto set_damping = [&] {
         const double kappa = j < state.n_bulk ? 2.0 : 1.0;
-        out.normal[k] = g.n;
-        out.damp_n[k] = kappa * law.gamma_n;
-        out.damp_t[k] = kappa * law.gamma_t;
+        out.result[k].normal = g.n;
+        out.result[k].damp_n = kappa * law.gamma_n;
+        out.result[k].damp_t = kappa * law.gamma_t;
       };
       // The contact points' relative velocity at t_n + s dt, where the contact begins or ends
       // within the step: the drift velocity (the step's mean) moved by the accelerations at t_n.
@@ -201,7 +201,7 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         project_spring(pr.xi, g.n);
         pr.xi += drift.vt * dt;
         const ContactForce f = contact_force(law, g.delta, g.n, dashpot_velocity(), pr.xi);
-        out.f_open[k] = f.total();
+        out.result[k].f_open = f.total();
         out.state[k] = kTouching;
         set_damping();
         pr.f_prev = f.total();
@@ -241,7 +241,7 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         const double moment = dt_in * dt_in / 6.0;
         const double delta = g.delta + nm.w * moment * (2.0 * touch_n + f.total().dot(g.n));
         if (delta > 0.0) f = force_at(delta);
-        out.f_open[k] = f.total();
+        out.result[k].f_open = f.total();
         out.f_close[k] = inside * (f.total() + f_touch);  // the trapezoid over dt_in, per dt/2
         out.f_drift[k] = moment * (2.0 * f_touch + f.total()) / (0.5 * dt * dt);
         out.state[k] = kClosed;
@@ -280,8 +280,8 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         pr.in_contact = false;
       }
       if (out.state[k] == kApart) continue;
-      out.b_i[k] = bi;
-      out.b_j[k] = bj;
+      out.result[k].b_i = bi;
+      out.result[k].b_j = bj;
       if (out.state[k] == kOpened) continue;
       pr.in_contact = true;
       ++contacts;
@@ -464,15 +464,15 @@ void gather(const Model& model, const State& state, const Predicted& pred, const
     const unsigned char s = pf.state[k];
     if (s == kApart) continue;
     const bool is_j = inc.entry[e] & 1;
-    const Vec3& b = is_j ? pf.b_j[k] : pf.b_i[k];
+    const Vec3& b = is_j ? pf.result[k].b_j : pf.result[k].b_i;
     const double sign = is_j ? -1.0 : 1.0;  // the force on j is the reaction
     if (s == kTouching) {  // one force closes this step and opens the next
-      const Vec3 f = sign * pf.f_open[k];
+      const Vec3 f = sign * pf.result[k].f_open;
       ft += f;
       add_cross(tt, b, f);
-      if (pf.damp_n[k] != 0.0 || pf.damp_t[k] != 0.0) {
-        if constexpr (Sphere) damping.add(pf.damp_n[k], pf.damp_t[k], pf.normal[k], b);
-        else add_damping(damping, pf.damp_n[k], pf.damp_t[k], pf.normal[k], b);
+      if (pf.result[k].damp_n != 0.0 || pf.result[k].damp_t != 0.0) {
+        if constexpr (Sphere) damping.add(pf.result[k].damp_n, pf.result[k].damp_t, pf.result[k].normal, b);
+        else add_damping(damping, pf.result[k].damp_n, pf.result[k].damp_t, pf.result[k].normal, b);
         damped = true;
       }
       continue;
@@ -483,7 +483,7 @@ void gather(const Model& model, const State& state, const Predicted& pred, const
     fd += f_drift;
     add_cross(td, b, f_drift);
     if (s == kClosed) {
-      const Vec3 f_open = sign * pf.f_open[k];
+      const Vec3 f_open = sign * pf.result[k].f_open;
       fo += f_open;
       add_cross(to, b, f_open);
     }

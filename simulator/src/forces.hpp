@@ -43,18 +43,25 @@ enum PairState : unsigned char {
   kClosed = 2,    // contact began during this step: f_open and f_close differ
   kOpened = 3,    // contact ended during this step: only f_close (f_open = 0)
 };
+// What the sums read of a pair in contact, in one record of two cache lines (the first for a
+// touching pair's force and dashpots, the second for its branches): the sums reach a pair through
+// either body, at random, and fetched from separate arrays the same values took six lines.
+struct alignas(64) PairResult {
+  Vec3 f_open;             // force on i
+  Vec3 normal;             // contact normal (i -> j)
+  // The pair's dashpots as accumulate() takes them into the damping matrices (written for
+  // touching pairs only): gamma_n and gamma_t, times 2 between two free bodies, 1 against a
+  // fixed one.
+  double damp_n, damp_t;
+  Vec3 b_i, b_j;           // branch vectors, centre -> contact point (torques)
+};
 struct PairForces {
-  std::vector<Vec3> f_open, f_close;       // force on i
+  std::vector<PairResult> result;
+  std::vector<Vec3> f_close;               // force on i
   // On the steps a contact closes or opens: the drift Verlet missed, as the force on i that gives
   // it over dt^2/2: (the moment of the step's force about t_{n+1}, less Verlet's dt^2/2 F_n) /
   // (dt^2/2).
   std::vector<Vec3> f_drift;
-  std::vector<Vec3> b_i, b_j;              // branch vectors, centre -> contact point (torques)
-  std::vector<Vec3> normal;                // contact normal (i -> j)
-  // The pair's dashpots as accumulate() takes them into the damping matrices (written for
-  // touching pairs only): gamma_n and gamma_t, times 2 between two free bodies, 1 against a
-  // fixed one.
-  std::vector<double> damp_n, damp_t;
   std::vector<unsigned char> state;        // PairState
   void resize(std::size_t n);
 };

@@ -287,8 +287,8 @@ std::vector<ContactRecord> Simulation::contacts() const {
     ContactRecord c;
     c.i = particle_id(state_, p.i);
     c.j = particle_id(state_, p.j);
-    c.point = state_.x[p.i] + pair_forces_.b_i[k];
-    c.force = pair_forces_.f_open[k];
+    c.point = state_.x[p.i] + pair_forces_.result[k].b_i;
+    c.force = pair_forces_.result[k].f_open;
     if (c.i > c.j) std::swap(c.i, c.j), c.force = -c.force;  // ids in file order: i < j
     out.push_back(c);
   }
