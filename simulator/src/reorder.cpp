@@ -26,6 +26,33 @@ void permute(std::vector<T>& a, const std::vector<int>& order) {
   for (std::size_t q = 0; q < order.size(); ++q) a[q] = old[static_cast<std::size_t>(order[q])];
 }
 
+// The side of a plane through the bulk's median along direction u on which each particle lies,
+// for the u of 13 (the axes, the face and the body diagonals) that the fewest listed bulk pairs
+// cross: the cut between the halves of the numbering, which is where two threads meet.
+std::vector<bool> halves(const State& s) {
+  const int nb = s.n_bulk;
+  std::vector<bool> best(static_cast<std::size_t>(nb), false), side(static_cast<std::size_t>(nb));
+  long fewest = -1;
+  std::vector<double> proj(static_cast<std::size_t>(nb)), sorted;
+  for (int a = -1; a <= 1; ++a)
+    for (int b = -1; b <= 1; ++b)
+      for (int c = 0; c <= 1; ++c) {
+        // one of each pair of opposite directions: the first non-zero component positive
+        if (c == 0 && (b < 0 || (b == 0 && a <= 0))) continue;
+        const Vec3 u = Vec3(a, b, c).normalized();
+        for (int p = 0; p < nb; ++p) proj[p] = u.dot(s.x[p]);
+        sorted = proj;
+        std::nth_element(sorted.begin(), sorted.begin() + nb / 2, sorted.end());
+        const double median = sorted[static_cast<std::size_t>(nb / 2)];
+        for (int p = 0; p < nb; ++p) side[p] = proj[p] >= median;
+        long cross = 0;
+        for (const Pair& pr : s.pairs)
+          if (pr.j < nb && pr.i < nb) cross += side[pr.i] != side[pr.j];
+        if (fewest < 0 || cross < fewest) fewest = cross, best = side;
+      }
+  return best;
+}
+
 }  // namespace
 
 bool reorder_bulk(const Model& model, State& s) {
@@ -37,11 +64,14 @@ bool reorder_bulk(const Model& model, State& s) {
     cell = std::max(cell, 2.0 * model.species[s.species[p]].radius);
     lo = lo.cwiseMin(s.x[p]);
   }
+  // The two halves of the numbering on either side of the best plane (bit 63), each in Morton
+  // order (bits 0-62).
+  const std::vector<bool> upper = halves(s);
   std::vector<std::uint64_t> key(nb);
   for (int p = 0; p < nb; ++p) {
     const Vec3 c = (s.x[p] - lo) / cell;
     auto bits = [&](int k) { return spread3(static_cast<std::uint64_t>(std::max(0.0, c[k]))); };
-    key[p] = bits(0) | bits(1) << 1 | bits(2) << 2;
+    key[p] = bits(0) | bits(1) << 1 | bits(2) << 2 | static_cast<std::uint64_t>(upper[p]) << 63;
   }
   std::vector<int> order(nb);  // order[new slot] = old slot
   std::iota(order.begin(), order.end(), 0);

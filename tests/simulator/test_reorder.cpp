@@ -78,8 +78,7 @@ TEST(Reorder, RenumbersSpatiallyAndKeepsEveryParticle) {
     }
   }
   // Spatial order: bulk contacts between the two halves of the slots (the two threads' shares)
-  // are about half of them before, and only those along the halves' common surface after (0.20
-  // in this thin, small drum; 0.07 in the paper's, bench-sim).
+  // are about half of them before, and only those across the plane between the halves after.
   auto across = [](const State& st) {
     long n = 0, all = 0;
     for (const Pair& pr : st.pairs)
@@ -89,6 +88,22 @@ TEST(Reorder, RenumbersSpatiallyAndKeepsEveryParticle) {
   std::printf("bulk contacts across the halves: %.3f before, %.3f after\n", across(o), across(s));
   EXPECT_GT(across(o), 0.4);
   EXPECT_LT(across(s), 0.5 * across(o));
+  // The halves lie on the two sides of a plane (normal along an axis or a diagonal of the grid).
+  bool separated = false;
+  for (int a = -1; a <= 1; ++a)
+    for (int b = -1; b <= 1; ++b)
+      for (int c = -1; c <= 1; ++c) {
+        if (a == 0 && b == 0 && c == 0) continue;
+        const Vec3 u(a, b, c);
+        double first_max = -1e300, second_min = 1e300;
+        for (int p = 0; p < s.n_bulk; ++p) {
+          const double h = u.dot(s.x[p]);
+          if (p < s.n_bulk / 2) first_max = std::max(first_max, h);
+          else second_min = std::min(second_min, h);
+        }
+        separated = separated || first_max <= second_min;
+      }
+  EXPECT_TRUE(separated);
   EXPECT_FALSE(reorder_bulk(drum().model, s));  // sorted already: nothing moves
 }
 
