@@ -37,7 +37,7 @@ std::vector<bool> halves(const State& s) {
   for (int a = -1; a <= 1; ++a)
     for (int b = -1; b <= 1; ++b)
       for (int c = 0; c <= 1; ++c) {
-        // one of each pair of opposite directions: the first non-zero component positive
+        // one of each pair of opposite directions: the last non-zero component positive
         if (c == 0 && (b < 0 || (b == 0 && a <= 0))) continue;
         const Vec3 u = Vec3(a, b, c).normalized();
         for (int p = 0; p < nb; ++p) proj[p] = u.dot(s.x[p]);
@@ -47,7 +47,7 @@ std::vector<bool> halves(const State& s) {
         for (int p = 0; p < nb; ++p) side[p] = proj[p] >= median;
         long cross = 0;
         for (const Pair& pr : s.pairs)
-          if (pr.j < nb && pr.i < nb) cross += side[pr.i] != side[pr.j];
+          if (pr.j < nb) cross += side[pr.i] != side[pr.j];
         if (fewest < 0 || cross < fewest) fewest = cross, best = side;
       }
   return best;
