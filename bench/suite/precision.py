@@ -56,12 +56,19 @@ def same_simulation(single, double):
     return rows
 
 
+# Grid points inside the material: the bulk's solid fraction at least this. Beyond the grains the
+# density is a kernel's tail (down to 1e-17 of its peak), and Φ_k = (f^c − f^k) ∇_n σ_n^k / ρ, a
+# ratio of two such tails, reached 7e11 at such a point in a quick run: a float's rounding there
+# moved it by 2 % of its (meaningless) value, which then dominated the whole comparison.
+INSIDE = 1e-3
+
+
 def field_rows(qs, qd):
     rows = []
-    everywhere = np.ones(qd["fields/bulk/density"].shape, bool)
+    inside = np.nan_to_num(qd["fields/bulk/solid_fraction"]) >= INSIDE
     for label, group, name in FIELDS:
         a, b = qs[f"fields/{group}/{name}"], qd[f"fields/{group}/{name}"]
-        rows.append([label, fmt(metrics.rel_max(a, b, everywhere), 2), fmt(metrics.rel_rms(a, b, everywhere), 2)])
+        rows.append([label, fmt(metrics.rel_max(a, b, inside), 2), fmt(metrics.rel_rms(a, b, inside), 2)])
     return rows
 
 
@@ -70,6 +77,7 @@ def load_fields(outdir):
     with h5py.File(os.path.join(outdir, "fields.h5"), "r", locking=False) as f:
         for _, group, name in FIELDS:
             out[f"fields/{group}/{name}"] = f[f"fields/{group}/{name}"][()]
+        out["fields/bulk/solid_fraction"] = f["fields/bulk/solid_fraction"][()]
         out["flowing"] = f["fields/bulk/flowing"][()].astype(bool)
     return out
 
@@ -107,9 +115,11 @@ def describe(ctx, runs, check_rows, output):
            "file's precision differs, not the simulation (checked here, frame by frame; a difference would stop "
            "the run):\n\n")
     md += md_table(["dataset", "shape", "largest difference / float spacing"], check_rows) + "\n\n"
-    md += ("**Error in the fields** from reading floats instead of doubles, over every grid point where the field "
-           "is defined: *max* = max|a − a_double| / max|a_double|, *rms* = √(Σ|a − a_double|² / Σ|a_double|²) "
-           "(Frobenius norm for vectors and tensors).\n\n")
+    md += ("**Error in the fields** from reading floats instead of doubles, over every grid point inside the "
+           f"material (the bulk's solid fraction at least {INSIDE:g}) where the field is defined: *max* = "
+           "max|a − a_double| / max|a_double|, *rms* = √(Σ|a − a_double|² / Σ|a_double|²) (Frobenius norm for "
+           "vectors and tensors). Beyond the grains the fields are ratios of kernel tails (Φ_k reached 7e11 there) "
+           "and are left out.\n\n")
     md += md_table(["field", "max", "rms"], field_rows(s["raw"], d["raw"])) + "\n\n"
     md += scalars(d, s)
     md += against_noise(ctx, d, s)
