@@ -7,10 +7,12 @@
 
 namespace tumbler {
 
-void kick_drift(const Model& model, State& state) {
+void kick_drift(const Model& model, State& state, Displacements& moved) {
   const double dt = model.dt, h = 0.5 * model.dt;
   const Domain& d = model.domain;
   const int nb = state.n_bulk;
+  const bool listed = state.list_valid;
+  Displacements mine;
 #pragma omp for schedule(static) nowait
   for (int p = 0; p < nb; ++p) {
     state.v[p] += h * state.a[p];
@@ -34,7 +36,10 @@ void kick_drift(const Model& model, State& state) {
       if (x[k] < d.lo[k]) x[k] += L;
       else if (x[k] >= d.hi[k]) x[k] -= L;
     }
+    if (listed) mine.add(displacement2(d, state, p));
   }
+#pragma omp critical(tumbler_displacements)
+  moved.merge(mine);
 }
 
 void move_wall(const Model& model, State& state) {
@@ -62,19 +67,21 @@ void predict(const Model& model, const State& state, Predicted& pred) {
   }
 }
 
-void drift_and_predict(const Model& model, State& state, double wall_angle, Predicted& pred) {
+Displacements drift_and_predict(const Model& model, State& state, double wall_angle, Predicted& pred) {
   state.wall_angle = wall_angle;
   pred.v.resize(state.n_bulk);
   pred.w.resize(state.n_bulk);
   // One parallel region for the three loops. The bulk loops share one static schedule (the same
   // thread takes particle p in both), so the predictor needs no barrier after the drift; the
   // wall's loop is independent of both.
+  Displacements moved;
 #pragma omp parallel if (state.n_bulk >= kParallelMin)
   {
-    kick_drift(model, state);
+    kick_drift(model, state, moved);
     move_wall(model, state);
     predict(model, state, pred);
   }
+  return moved;
 }
 
 namespace {

@@ -12,6 +12,7 @@
 
 #include "forces.hpp"
 #include "model.hpp"
+#include "neighbor.hpp"
 #include "state.hpp"
 
 namespace tumbler {
@@ -20,11 +21,14 @@ namespace tumbler {
 // shares each (no barrier after kick_drift and move_wall), outside one they run serially.
 // predict writes the bulk's guesses only, into pred sized [n_bulk] (fixed particles' are their
 // state.v and w).
-void kick_drift(const Model& model, State& state);
+// kick_drift adds the moved bulk's displacements since the list was built to `moved` (where the
+// list is valid).
+void kick_drift(const Model& model, State& state, Displacements& moved);
 void move_wall(const Model& model, State& state);
 void predict(const Model& model, const State& state, Predicted& pred);
-// The three, in one parallel region, the wall at `wall_angle` (the angle of t_{n+1}).
-void drift_and_predict(const Model& model, State& state, double wall_angle, Predicted& pred);
+// The three, in one parallel region, the wall at `wall_angle` (the angle of t_{n+1}); returns the
+// bulk's displacements since the list was built (list_needs_rebuild).
+Displacements drift_and_predict(const Model& model, State& state, double wall_angle, Predicted& pred);
 void kick(const Model& model, State& state, const ParticleForces& pf);
 // Set a and alpha from a force evaluation at the current state;
 // used once before the first step.

@@ -18,51 +18,31 @@ int farthest_fixed(const Model& model, const State& state) {
   return best;
 }
 
-namespace {
-
-// Squared displacement of bulk particle p since the build (periodic axes: nearest image).
-[[gnu::always_inline]] inline double moved2(const Domain& d, const State& state, int p) {
-  Vec3 r = state.x[p] - state.x_at_build[p];
-  for (int k = 0; k < 3; ++k)
-    if (d.periodic[k]) r[k] -= (d.hi[k] - d.lo[k]) * std::floor(r[k] / (d.hi[k] - d.lo[k]) + 0.5);
-  return r.squaredNorm();
+Displacements bulk_displacements(const Model& model, const State& state) {
+  const int nb = state.n_bulk;
+  Displacements all;
+#pragma omp parallel if (nb >= kParallelMin)
+  {
+    Displacements mine;
+#pragma omp for schedule(static) nowait
+    for (int p = 0; p < nb; ++p) mine.add(displacement2(model.domain, state, p));
+#pragma omp critical(tumbler_displacements)
+    all.merge(mine);
+  }
+  return all;
 }
 
-}  // namespace
-
-bool list_needs_rebuild(const Model& model, const State& state, int farthest) {
+bool list_needs_rebuild(const Model& model, const State& state, int farthest, const Displacements& bulk) {
   if (!state.list_valid) return true;
-  const int nb = state.n_bulk;
-  const Domain& d = model.domain;
   // Fixed particles turn rigidly about the y axis: the one farthest from it moved the most.
   const double wall2 =
       farthest >= 0 ? min_image(model.domain, state.x_at_build[farthest], state.x[farthest]).squaredNorm() : 0.0;
   if (model.rebuild == Model::Rebuild::HalfSkin) {
     const double lim2 = 0.25 * model.skin * model.skin;
-    if (wall2 > lim2) return true;
-    int moved = 0;
-#pragma omp parallel for reduction(| : moved) schedule(static) if (nb >= kParallelMin)
-    for (int p = 0; p < nb; ++p) moved |= moved2(d, state, p) > lim2;
-    return moved != 0;
+    return wall2 > lim2 || bulk.first > lim2;
   }
   // TwoLargest: a bulk-bulk pair closed by at most d1 + d2, a bulk-fixed one by at most d1 + d_wall.
-  double first = 0.0, second = 0.0;  // the two largest squared bulk displacements
-#pragma omp parallel if (nb >= kParallelMin)
-  {
-    double f = 0.0, s = 0.0;
-#pragma omp for schedule(static) nowait
-    for (int p = 0; p < nb; ++p) {
-      const double m = moved2(d, state, p);
-      if (m > f) s = f, f = m;
-      else if (m > s) s = m;
-    }
-#pragma omp critical(tumbler_rebuild_top2)
-    {
-      if (f > first) second = std::max(first, s), first = f;
-      else second = std::max(second, f);
-    }
-  }
-  return std::sqrt(first) + std::sqrt(std::max(second, wall2)) > model.skin;
+  return std::sqrt(bulk.first) + std::sqrt(std::max(bulk.second, wall2)) > model.skin;
 }
 
 namespace {

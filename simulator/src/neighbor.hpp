@@ -24,6 +24,29 @@ inline Vec3 min_image(const Domain& d, const Vec3& a, const Vec3& b) {
   return r;
 }
 
+// The two largest squared displacements of bulk particles since the list was built (periodic
+// axes: nearest image), which list_needs_rebuild weighs against the skin. The drift measures them
+// as it moves the particles (kick_drift).
+struct Displacements {
+  double first = 0.0, second = 0.0;
+  void add(double m) {
+    if (m > first) second = first, first = m;
+    else if (m > second) second = m;
+  }
+  void merge(const Displacements& o) { add(o.first), add(o.second); }
+};
+
+// Squared displacement of bulk particle p since the build.
+[[gnu::always_inline]] inline double displacement2(const Domain& d, const State& state, int p) {
+  Vec3 r = state.x[p] - state.x_at_build[p];
+  for (int k = 0; k < 3; ++k)
+    if (d.periodic[k]) r[k] -= (d.hi[k] - d.lo[k]) * std::floor(r[k] / (d.hi[k] - d.lo[k]) + 0.5);
+  return r.squaredNorm();
+}
+
+// The bulk's Displacements, measured now (in parallel).
+Displacements bulk_displacements(const Model& model, const State& state);
+
 struct NeighborStats {
   long builds = 0;
   long pairs = 0;  // in the current list
@@ -35,8 +58,8 @@ int farthest_fixed(const Model& model, const State& state);
 // True when the list may miss a pair (or no list exists): under Model::Rebuild::HalfSkin when some
 // particle moved more than skin/2 since the last build, under TwoLargest when the two largest
 // displacements (the fixed particles counted once, as they never pair with each other) add up to
-// more than the skin.
-bool list_needs_rebuild(const Model& model, const State& state, int farthest_fixed);
+// more than the skin. `bulk`: the bulk's displacements at the current positions.
+bool list_needs_rebuild(const Model& model, const State& state, int farthest_fixed, const Displacements& bulk);
 // Rebuild state.pairs (sorted by (i, j)), carrying history over; records x_at_build.
 void build_list(const Model& model, State& state);
 

@@ -28,9 +28,10 @@ Simulation::Simulation(Model model, State state) : model_(std::move(model)), sta
     }
 }
 
-void Simulation::evaluate_forces() {
+void Simulation::evaluate_forces(const Displacements* moved) {
   if (farthest_fixed_ == -2) farthest_fixed_ = farthest_fixed(model_, state_);
-  if (list_needs_rebuild(model_, state_, farthest_fixed_)) {
+  const Displacements bulk = moved ? *moved : bulk_displacements(model_, state_);
+  if (list_needs_rebuild(model_, state_, farthest_fixed_, bulk)) {
     ScopedTimer t(times_, Timer::Neighbor);
     build_list(model_, state_);
     ++counters_.list_builds;
@@ -109,7 +110,7 @@ void Simulation::prime_forces() {
   pred_.v.resize(state_.n_bulk);
   pred_.w.resize(state_.n_bulk);
   predict(model_, state_, pred_);
-  evaluate_forces();
+  evaluate_forces(nullptr);
   set_accelerations(model_, state_, particle_forces_);
   check_energy();  // the energy guard's starting point
 }
@@ -119,14 +120,15 @@ void Simulation::step() {
     ScopedTimer t(times_, Timer::Neighbor);  // the list is rebuilt in evaluate_forces below
     reorder_bulk(model_, state_);
   }
+  Displacements moved;
   {
     ScopedTimer t(times_, Timer::Integration);
     const double t_next = static_cast<double>(state_.step + 1) * model_.dt;
     const double angle =
         state_.stage == Stage::Run ? state_.wall_omega * (t_next - state_.stage_start_time) : state_.wall_angle;
-    drift_and_predict(model_, state_, angle, pred_);
+    moved = drift_and_predict(model_, state_, angle, pred_);
   }
-  evaluate_forces();
+  evaluate_forces(&moved);
   {
     ScopedTimer t(times_, Timer::Integration);
     kick(model_, state_, particle_forces_);

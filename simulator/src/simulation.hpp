@@ -9,6 +9,7 @@
 
 #include "forces.hpp"
 #include "model.hpp"
+#include "neighbor.hpp"
 #include "state.hpp"
 #include "trajectory.hpp"
 
@@ -113,7 +114,9 @@ class Simulation {
 
  private:
   void prime_forces();
-  void evaluate_forces();
+  // `moved`: the bulk's displacements since the list was built, as the drift measured them
+  // (nullptr: measure them here).
+  void evaluate_forces(const Displacements* moved);
   void check_energy();  // NaN and energy guards (every 100 steps)
 
   Model model_;
