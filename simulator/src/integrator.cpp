@@ -20,8 +20,9 @@ void kick_drift(const Model& model, State& state, Displacements& moved) {
     const Species& s = model.species[state.species[p]];
     if (!s.is_sphere()) {
       // The half kick above is L += dt/2 T in terms of w (alpha = I_world^-1 T at this q). Then
-      // the exact free rotation for dt (Dullweber-Leimkuhler-McLachlan splitting, gyroscopic term
-      // included), and w from the new orientation: the second half kick is in kick().
+      // the free rotation for dt (rigid_body.hpp: exact for a spheroid, a symmetric top;
+      // gyroscopic term included), and w from the new orientation: the second half kick is in
+      // kick().
       const Vec3 L = angular_momentum(state.q[p], s.inertia_body, state.w[p]);
       const double turn = state.turn[p].norm();  // the last step's missed turn (kick()), L kept
       if (turn > 0.0) state.q[p] = (Quat(Eigen::AngleAxisd(turn, state.turn[p] / turn)) * state.q[p]).normalized();

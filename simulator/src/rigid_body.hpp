@@ -4,18 +4,22 @@
 // dt under a torque T that is held fixed over the step (it comes from the contact forces, as the
 // forces do for the velocity Verlet of the centres):
 //   L += dt/2 T;  free rotation for dt;  L += dt/2 T
-// The free rotation is the symplectic splitting of Dullweber, Leimkuhler & McLachlan (J. Chem.
-// Phys. 107, 5840, 1997): exact rotations about the body axes, R1(dt/2) R2(dt/2) R3(dt) R2(dt/2)
-// R1(dt/2). Each sub-rotation keeps |L| exactly and is itself an exact solution of a piece of the
-// Hamiltonian, so the whole is time reversible and symplectic: no energy drift, only a bounded
-// O(dt^2) error, and the torque-free precession of a symmetric top is reproduced with an
-// O(dt^2) phase error. Euler's equations with their gyroscopic term are what the splitting
-// integrates; nothing of them is dropped.
+// The free rotation is exact for a symmetric top (two equal principal moments, as every spheroid
+// has): the body turns about the fixed L at |L| / I_perp and about its symmetry axis e at
+// (L.e) (1/I_sym - 1/I_perp), the two rotations applied on either side of q (e.g. Landau &
+// Lifshitz, Mechanics §33). Other bodies use the symplectic splitting of Dullweber, Leimkuhler &
+// McLachlan (J. Chem. Phys. 107, 5840, 1997): exact rotations about the body axes, R1(dt/2)
+// R2(dt/2) R3(dt) R2(dt/2) R1(dt/2). Each sub-rotation keeps |L| exactly and is itself an exact
+// solution of a piece of the Hamiltonian, so the whole is time reversible and symplectic: no
+// energy drift, only a bounded O(dt^2) error. Both keep |L| and the energy; Euler's equations
+// with their gyroscopic term are what they integrate, nothing of them is dropped.
 #pragma once
 
 #include "model.hpp"
 
 #include <Eigen/Geometry>
+
+#include <cmath>
 
 namespace tumbler {
 
@@ -46,17 +50,26 @@ inline double rotational_energy(const Quat& q, const Vec3& inertia_body, const V
 
 namespace detail {
 // Exact free rotation about body axis k for time h: the body turns by theta = pi_k h / I_k about
-// its axis k, so in the body frame the angular momentum turns by -theta about that axis.
+// its axis k, so in the body frame the angular momentum turns by -theta about that axis. One sine
+// and cosine, of theta/2, give both the quaternion and the plane rotation of pi (cos theta =
+// (c - s)(c + s), sin theta = 2 s c); through Eigen's AngleAxis the two took two of each.
 inline void rotate_about_body_axis(int k, double h, const Vec3& inertia_body, Quat& q, Vec3& pi) {
-  const double theta = pi[k] * h / inertia_body[k];
-  const Eigen::AngleAxisd turn(theta, Vec3::Unit(k));
-  q = q * Quat(turn);
-  pi = turn.inverse() * pi;
+  const double half = 0.5 * pi[k] * h / inertia_body[k];
+  const double s = std::sin(half), c = std::cos(half);
+  Quat turn(c, 0.0, 0.0, 0.0);
+  turn.vec()[k] = s;
+  q = q * turn;
+  const double cos_t = (c - s) * (c + s), sin_t = 2.0 * s * c;
+  const int a = (k + 1) % 3, b = (k + 2) % 3;  // the plane of the turn, in the right-handed order
+  const double pa = pi[a], pb = pi[b];
+  pi[a] = cos_t * pa + sin_t * pb;
+  pi[b] = cos_t * pb - sin_t * pa;
 }
 }  // namespace detail
 
-// Free rotation for dt (L is constant in the world frame; q and the body-frame L change).
-inline void free_rotation(Quat& q, const Vec3& inertia_body, const Vec3& L, double dt) {
+// Free rotation for dt by the splitting (any inertia; L is constant in the world frame, q and the
+// body-frame L change).
+inline void free_rotation_splitting(Quat& q, const Vec3& inertia_body, const Vec3& L, double dt) {
   Vec3 pi = q.conjugate() * L;
   detail::rotate_about_body_axis(0, 0.5 * dt, inertia_body, q, pi);
   detail::rotate_about_body_axis(1, 0.5 * dt, inertia_body, q, pi);
@@ -64,6 +77,40 @@ inline void free_rotation(Quat& q, const Vec3& inertia_body, const Vec3& L, doub
   detail::rotate_about_body_axis(1, 0.5 * dt, inertia_body, q, pi);
   detail::rotate_about_body_axis(0, 0.5 * dt, inertia_body, q, pi);
   q.normalize();  // round-off only: every factor is a unit quaternion
+}
+
+// The body axis k of a symmetric top (the two other principal moments equal), or -1.
+inline int symmetry_axis(const Vec3& inertia_body) {
+  if (inertia_body.y() == inertia_body.z()) return 0;
+  if (inertia_body.x() == inertia_body.z()) return 1;
+  if (inertia_body.x() == inertia_body.y()) return 2;
+  return -1;
+}
+
+// Exact free rotation for dt of a symmetric top with symmetry axis k: with e = q e_k (world) and
+// I_perp the other moment, w = L / I_perp + (L.e) (1/I_k - 1/I_perp) e, and L.e stays constant,
+// so q(dt) = turn(L, |L| dt / I_perp) q turn(e_k, (L.e) (1/I_k - 1/I_perp) dt).
+inline void free_rotation_symmetric(int k, Quat& q, const Vec3& inertia_body, const Vec3& L, double dt) {
+  const double i_perp = inertia_body[(k + 1) % 3];
+  const double l = L.norm();
+  const double spin = (q * Vec3::Unit(k)).dot(L) * (1.0 / inertia_body[k] - 1.0 / i_perp);
+  const double half_b = 0.5 * spin * dt;
+  Quat body(std::cos(half_b), 0.0, 0.0, 0.0);
+  body.vec()[k] = std::sin(half_b);
+  q = q * body;
+  if (l > 0.0) {
+    const double half_a = 0.5 * l * dt / i_perp;
+    const Vec3 axis = std::sin(half_a) / l * L;
+    q = Quat(std::cos(half_a), axis.x(), axis.y(), axis.z()) * q;
+  }
+  q.normalize();  // round-off only
+}
+
+// Free rotation for dt: exact for a symmetric top, the splitting otherwise.
+inline void free_rotation(Quat& q, const Vec3& inertia_body, const Vec3& L, double dt) {
+  const int k = symmetry_axis(inertia_body);
+  if (k >= 0) free_rotation_symmetric(k, q, inertia_body, L, dt);
+  else free_rotation_splitting(q, inertia_body, L, dt);
 }
 
 // One full step under a constant torque.

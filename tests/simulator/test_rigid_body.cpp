@@ -20,8 +20,11 @@ struct TopResult {
   double momentum_drift;    // largest |L - L0| / |L0| (world frame)
 };
 
-// A prolate spheroid (AR = 2.5 of the paper): symmetry axis = body x.
-TopResult spin_top(double dt, long steps) {
+using FreeRotation = void (*)(Quat&, const Vec3&, const Vec3&, double);
+
+// A prolate spheroid (AR = 2.5 of the paper): symmetry axis = body x. `rotate`: the free
+// rotation of each step (rotation_step's, exact for this top, or the splitting).
+TopResult spin_top(double dt, long steps, FreeRotation rotate = nullptr) {
   const double ar = 2.5, m = 1.0;
   const double a = std::pow(ar, 2.0 / 3.0) / 2.0, b = std::pow(ar, -1.0 / 3.0) / 2.0;
   const Vec3 inertia = tumbler::testing::spheroid_inertia(m, a, b);  // (I_sym, I_perp, I_perp)
@@ -40,7 +43,8 @@ TopResult spin_top(double dt, long steps) {
   const double cone0 = std::acos(axis().dot(l_hat));
   double phase = 0, last = 0, nutation = 0, e_drift = 0, l_drift = 0;
   for (long k = 0; k < steps; ++k) {
-    rotation_step(q, L, inertia, Vec3::Zero(), dt);
+    if (rotate) rotate(q, inertia, L, dt);
+    else rotation_step(q, L, inertia, Vec3::Zero(), dt);
     const Vec3 e = axis();
     const double ang = std::atan2(e.dot(v), e.dot(u));
     double d = ang - last;
@@ -59,19 +63,63 @@ TopResult spin_top(double dt, long steps) {
 }  // namespace
 
 TEST(RigidBody, SymmetricTopPrecessesAtAnalyticRate) {
+  // The spheroid is a symmetric top, whose free rotation is exact: what is left is round-off.
+  ASSERT_EQ(symmetry_axis(tumbler::testing::spheroid_inertia(1.0, 0.9, 0.4)), 0);
   const TopResult r = spin_top(1e-3, 100000);
   std::printf("top, dt = 1e-3, 1e5 steps: precession error %.2e, nutation %.2e rad, |dE/E| %.2e, |dL/L| %.2e\n",
               r.precession_error, r.nutation, r.energy_drift, r.momentum_drift);
-  EXPECT_LT(r.precession_error, 1e-6);
-  EXPECT_LT(r.nutation, 1e-6);       // the cone angle stays fixed
-  EXPECT_LT(r.energy_drift, 1e-6);   // bounded, no drift (symplectic splitting)
+  EXPECT_LT(r.precession_error, 1e-11);
+  EXPECT_LT(r.nutation, 1e-11);  // the cone angle stays fixed
+  EXPECT_LT(r.energy_drift, 1e-12);
   EXPECT_LT(r.momentum_drift, 1e-12);  // torque free: L is untouched up to round-off
 }
 
-TEST(RigidBody, PrecessionErrorIsSecondOrderInDt) {
-  const TopResult coarse = spin_top(4e-3, 25000), fine = spin_top(2e-3, 50000);
+TEST(RigidBody, SplittingPrecessesAtSecondOrderInDt) {
+  // The splitting (for bodies with three different moments) on the same top: the analytic rate
+  // to O(dt^2), energy bounded.
+  const TopResult r = spin_top(1e-3, 100000, free_rotation_splitting);
+  std::printf("splitting, dt = 1e-3, 1e5 steps: precession error %.2e, nutation %.2e rad, |dE/E| %.2e\n",
+              r.precession_error, r.nutation, r.energy_drift);
+  EXPECT_LT(r.precession_error, 1e-6);
+  EXPECT_LT(r.nutation, 1e-6);
+  EXPECT_LT(r.energy_drift, 1e-6);  // bounded, no drift (symplectic)
+  EXPECT_LT(r.momentum_drift, 1e-12);
+  const TopResult coarse = spin_top(4e-3, 25000, free_rotation_splitting),
+                  fine = spin_top(2e-3, 50000, free_rotation_splitting);
   EXPECT_GT(coarse.precession_error / fine.precession_error, 3.0);
   EXPECT_LT(coarse.precession_error / fine.precession_error, 5.0);
+}
+
+TEST(RigidBody, AsymmetricBodyKeepsEnergyAndAngularMomentum) {
+  // Three different moments: free_rotation takes the splitting. Spun near its largest axis (a
+  // stable spin) with a tilt, torque free for 1e5 steps: |L| and L exact to round-off, energy
+  // bounded; and the motion converges at second order (differences of the orientation at T
+  // between dt, dt/2 and dt/4 shrink 4x).
+  const Vec3 inertia(0.1, 0.2, 0.3);
+  ASSERT_EQ(symmetry_axis(inertia), -1);
+  auto run = [&](double dt, long steps, double* e_drift) {
+    Quat q(Eigen::AngleAxisd(0.3, Vec3(1.0, 1.0, 0.0).normalized()));
+    const Vec3 L0 = q * Vec3(0.1 * 0.5, 0.2 * 0.4, 0.3 * 4.0);
+    Vec3 L = L0;
+    const double e0 = rotational_energy(q, inertia, L);
+    double drift = 0.0;
+    for (long k = 0; k < steps; ++k) {
+      rotation_step(q, L, inertia, Vec3::Zero(), dt);
+      drift = std::max(drift, std::abs(rotational_energy(q, inertia, L) / e0 - 1.0));
+    }
+    EXPECT_LT((L - L0).norm() / L0.norm(), 1e-12);
+    if (e_drift) *e_drift = drift;
+    return q;
+  };
+  double drift = 0.0;
+  run(1e-3, 100000, &drift);
+  std::printf("asymmetric body, dt = 1e-3, 1e5 steps: |dE/E| %.2e\n", drift);
+  EXPECT_LT(drift, 1e-5);
+  const Quat a = run(4e-3, 250, nullptr), b = run(2e-3, 500, nullptr), c = run(1e-3, 1000, nullptr);
+  const double ab = a.angularDistance(b), bc = b.angularDistance(c);
+  std::printf("orientation at t = 1: |q(dt) - q(dt/2)| %.2e, |q(dt/2) - q(dt/4)| %.2e rad\n", ab, bc);
+  EXPECT_GT(ab / bc, 3.0);
+  EXPECT_LT(ab / bc, 5.0);
 }
 
 TEST(RigidBody, TorqueChangesAngularMomentumByItsImpulse) {

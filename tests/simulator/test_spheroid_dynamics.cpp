@@ -116,8 +116,10 @@ TEST(SpheroidRotation, TorqueFreePrecessionAndConservationOver1e5Steps) {
   const double expect = L0.norm() / I.y() * dt * steps;
   const double err = std::abs(phase - expect) / expect;
   std::printf("precession error %.2e, |dE/E| %.2e, |dL/L| %.2e\n", err, e_drift, l_drift);
-  EXPECT_LT(err, 1e-6);
-  EXPECT_LT(e_drift, 1e-6);
+  // The free rotation of a symmetric top is exact (rigid_body.hpp): round-off, which the
+  // conversions between w and L each step set (measured 7e-12 and 3e-11).
+  EXPECT_LT(err, 1e-9);
+  EXPECT_LT(e_drift, 1e-9);
   // L is conserved up to the round-off of turning w into L and back each step (measured 2.6e-16
   // per step, so linear in the step count).
   EXPECT_LT(l_drift, 1e-10);
