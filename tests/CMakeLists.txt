@@ -9,6 +9,7 @@ tumbler_add_test(test_cli SOURCES simulator/test_cli.cpp LIBS tumbler_sim LABELS
 add_dependencies(test_cli tumbler-sim)
 tumbler_add_test(test_drum SOURCES simulator/test_drum.cpp LIBS tumbler_sim)
 tumbler_add_test(test_reorder SOURCES simulator/test_reorder.cpp LIBS tumbler_sim)
+tumbler_add_test(test_neighbor SOURCES simulator/test_neighbor.cpp LIBS tumbler_sim)
 tumbler_add_test(test_rigid_body SOURCES simulator/test_rigid_body.cpp LIBS tumbler_sim)
 tumbler_add_test(test_kernel_sphere_ellipsoid SOURCES simulator/test_kernel_sphere_ellipsoid.cpp LIBS tumbler_sim)
 tumbler_add_test(test_kernel_ellipsoid_ellipsoid SOURCES simulator/test_kernel_ellipsoid_ellipsoid.cpp LIBS tumbler_sim)

@@ -137,38 +137,72 @@ void build_list(const Model& model, State& state) {
       if (cell_of[p] >= 0) members[fill[cell_of[p]]++] = p;
   }
 
+  // What the candidate loop reads of each grid particle, in cell order (contiguous per cell):
+  // its position, wrapped into the domain on periodic axes as its cell coordinate is, and radius.
+  struct Member {
+    Vec3 x;
+    double r;
+  };
+  const Domain& dom = model.domain;
+  auto wrapped = [&](Vec3 x) {
+    for (int k = 0; k < 3; ++k)
+      if (dom.periodic[k]) x[k] -= (dom.hi[k] - dom.lo[k]) * std::floor((x[k] - dom.lo[k]) / (dom.hi[k] - dom.lo[k]));
+    return x;
+  };
+  std::vector<Member> packed(members.size());
+  for (std::size_t m = 0; m < members.size(); ++m)
+    packed[m] = {wrapped(state.x[members[m]]), model.species[state.species[members[m]]].radius};
+
   // Candidates per bulk particle i (all j > i), in parallel. Each thread takes one contiguous
   // range of i and appends to its own list, so the concatenation in thread order is sorted by
   // (i, j) whatever the thread count.
   const double skin = model.skin;
   auto candidates = [&](int i, std::vector<int>& out) {
     out.clear();
-    const Vec3& xi = state.x[i];
+    const Vec3 xi = wrapped(state.x[i]);
     const double ri = model.species[state.species[i]].radius;
-    // The neighbouring cell coordinates along each axis, wrapped once here (integer division in
-    // the cell loop below would cost more than the distance checks).
+    // A partner's centre lies within this of x_i; a cell whose box is farther is skipped (less a
+    // relative 1e-12 for the rounding of the cell faces).
+    const double reach = ri + r_max + skin, reach2 = reach * reach * (1.0 + 1e-12);
+    // Along each axis the neighbouring cells (wrapped once here: integer division in the cell
+    // loop below would cost more than the distance checks), the shift that brings their members
+    // to the image nearest x_i, and the squared distance from x_i to their slab.
     int cells[3][3], count[3];
+    double shift[3][3], gap2[3][3];
+    bool repeats = false;  // a periodic axis of fewer than 3 cells: every image, by min_image
     for (int k = 0; k < 3; ++k) {
       const int c = grid.coord(xi, k), dim = grid.dims[k];
+      const double width = (dom.hi[k] - dom.lo[k]) / dim, period = dom.hi[k] - dom.lo[k];
       count[k] = 0;
       if (grid.periodic[k] && dim < 3) {
-        for (int q = 0; q < dim; ++q) cells[k][count[k]++] = q;
-      } else {
-        for (int q = c - 1; q <= c + 1; ++q) {
-          if (grid.periodic[k]) cells[k][count[k]++] = (q + dim) % dim;
-          else if (q >= 0 && q < dim) cells[k][count[k]++] = q;
-        }
+        repeats = true;
+        for (int q = 0; q < dim; ++q) cells[k][count[k]] = q, shift[k][count[k]] = 0.0, gap2[k][count[k]++] = 0.0;
+        continue;
+      }
+      for (int q = c - 1; q <= c + 1; ++q) {
+        if (!grid.periodic[k] && (q < 0 || q >= dim)) continue;
+        double gap = 0.0;
+        if (q < c) gap = std::max(0.0, xi[k] - (dom.lo[k] + c * width));
+        if (q > c) gap = std::max(0.0, dom.lo[k] + (c + 1) * width - xi[k]);
+        cells[k][count[k]] = grid.periodic[k] ? (q + dim) % dim : q;
+        shift[k][count[k]] = q < 0 ? -period : (q >= dim ? period : 0.0);
+        gap2[k][count[k]++] = gap * gap;
       }
     }
     for (int a = 0; a < count[2]; ++a)
       for (int b = 0; b < count[1]; ++b)
         for (int c = 0; c < count[0]; ++c) {
+          if (gap2[2][a] + gap2[1][b] + gap2[0][c] > reach2) continue;
           const int cell_id = grid.index(cells[0][c], cells[1][b], cells[2][a]);
-          for (int m = start[cell_id]; m < start[cell_id + 1]; ++m) {
-            const int j = members[m];
-            if (j <= i) continue;
-            const double cut = ri + model.species[state.species[j]].radius + skin;
-            if (min_image(model.domain, xi, state.x[j]).squaredNorm() < cut * cut) out.push_back(j);
+          // Members are in ascending order: those up to i are skipped at once.
+          const int* first = members.data() + start[cell_id];
+          const int* last = members.data() + start[cell_id + 1];
+          const Vec3 image = xi - Vec3(shift[0][c], shift[1][b], shift[2][a]);  // x_i, seen from the cell
+          for (const int* m = std::upper_bound(first, last, i); m < last; ++m) {
+            const Member& other = packed[static_cast<std::size_t>(m - members.data())];
+            const double cut = ri + other.r + skin;
+            const Vec3 d = repeats ? min_image(dom, xi, other.x) : Vec3(other.x - image);
+            if (d.squaredNorm() < cut * cut) out.push_back(*m);
           }
         }
     for (int j : oversize) {

@@ -4,7 +4,10 @@
 // Fits the shapes present: the cell size is set by the largest "ordinary" particle (bulk and
 // small fixed ones); fixed particles much larger than that (a plane made of one huge sphere) are
 // kept out of the grid and tested against every bulk particle directly. Only pairs with at least
-// one bulk particle are listed: fixed particles are never searched against each other.
+// one bulk particle are listed: fixed particles are never searched against each other. Each bulk
+// particle searches the 27 cells around its own, less those whose box lies beyond its reach (its
+// radius + the largest + skin: a sphere among spheroids skips many), reading the cell members'
+// positions and radii from one array in cell order.
 // Contact history (the tangential spring) is carried over from the old list to the new one.
 #pragma once
 
