@@ -57,21 +57,17 @@ Eval evaluate(const Pair& P, const Vec3& x, double lam) {
   return e;
 }
 
-// Newton step (dx, dlam) at (x, lam) with evaluation e; false if the Jacobian is singular.
+// Newton step (dx, dlam) at (x, lam) with evaluation e; false if the Jacobian is singular. With
+// J = [[H, g_B], [a^T, 0]], H = 2 (M_A + lam M_B) (symmetric positive definite for lam > 0) and
+// a = g_A - g_B, by the Schur complement s = a^T H^-1 g_B of H (a closed-form 3 x 3 inverse where
+// a pivoted 4 x 4 LU took about as long as the rest of the step):
+//   dlam = (r_2 - a^T H^-1 r_1) / s,  dx = -H^-1 (r_1 + dlam g_B).
 bool newton_step(const Pair& P, const Eval& e, double lam, Vec3& dx, double& dlam) {
-  Eigen::Matrix4d J;
-  J.topLeftCorner<3, 3>() = 2.0 * (P.ma + lam * P.mb);
-  J.topRightCorner<3, 1>() = e.gb;
-  J.bottomLeftCorner<1, 3>() = (e.ga - e.gb).transpose();
-  J(3, 3) = 0.0;
-  Eigen::Vector4d rhs;
-  rhs << -e.r1, -(e.fa - e.fb);
-  const Eigen::PartialPivLU<Eigen::Matrix4d> lu(J);
-  const Eigen::Vector4d s = lu.solve(rhs);
-  if (!s.allFinite()) return false;
-  dx = s.head<3>();
-  dlam = s[3];
-  return true;
+  const Mat3 h_inv = (2.0 * (P.ma + lam * P.mb)).inverse();
+  const Vec3 a = e.ga - e.gb, hr = h_inv * e.r1, hg = h_inv * e.gb;
+  dlam = ((e.fa - e.fb) - a.dot(hr)) / a.dot(hg);
+  dx = -(hr + dlam * hg);
+  return std::isfinite(dlam) && dx.allFinite();
 }
 
 // Least-squares multiplier for a point: lambda minimising |g_A + lambda g_B|; `fallback` if <= 0.

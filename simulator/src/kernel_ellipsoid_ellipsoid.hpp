@@ -14,8 +14,9 @@
 // level sets, so delta < 0 when F(x) > 0 and delta > 0 when F(x) < 0) and p is midway between the
 // two deepest points along n. For two spheres this is exactly sphere_sphere's delta, n and p.
 //
-// Solver: damped Newton on the 4x4 system in (x, lambda) with a backtracking line search on the
-// squared residual, from the warm-start point if given, else from the midway point of the
+// Solver: damped Newton on the 4x4 system in (x, lambda) (solved by the Schur complement of its
+// symmetric positive definite 3x3 block) with a backtracking line search on the squared
+// residual, from the warm-start point if given, else from the midway point of the
 // volume-equivalent spheres. If Newton stalls, leaves lambda > 0 or hits its cap, the fallback is
 // the bounded one-dimensional form: on the curve x(t) = argmin (1 - t) F_A + t F_B, t in [0, 1]
 // (a 3x3 linear solve), G(t) = F_A - F_B rises monotonically from G(0) < 0 to G(1) > 0, so a
