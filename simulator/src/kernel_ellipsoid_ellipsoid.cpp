@@ -185,9 +185,17 @@ EllipsoidPairContact ellipsoid_ellipsoid(const ShapeDesc& ea, const Pose& pa, co
     if (stats) stats->add(out);
     return out;
   }
-  const double rva = std::cbrt(ea.a * ea.b * ea.c), rvb = std::cbrt(eb.a * eb.b * eb.c);
-  Vec3 x = warm_start_point ? Vec3(*warm_start_point - pa.x) : Vec3(P.cb * (rva / (rva + rvb)));
-  double lam = multiplier_at(P, x, rvb / rva);
+  // The volume-equivalent radii r_A, r_B: cube roots, taken only where a cold start needs them.
+  auto radius = [](const ShapeDesc& e) { return std::cbrt(e.a * e.b * e.c); };
+  Vec3 x;
+  if (warm_start_point) {
+    x = *warm_start_point - pa.x;
+  } else {
+    const double rva = radius(ea);
+    x = P.cb * (rva / (rva + radius(eb)));
+  }
+  double lam = multiplier_at(P, x, 0.0);
+  if (!(lam > 0.0)) lam = radius(eb) / radius(ea);
   NewtonResult res = NewtonResult::Stalled;
   if (x.allFinite()) res = newton(P, solver, x, lam, out.iterations, false);
   if (res != NewtonResult::Converged || !x.allFinite()) {
