@@ -75,7 +75,11 @@ bool pair_geometry_at(const State& state, double model_dt, const SolverSettings&
       pr.warm = a.q.conjugate() * (call.midway - a.x);
       pr.has_warm = true;
     } else {
+      // The warm start is the closest point's multiplier t (pose-independent), kept in warm.x().
+      if (pr.has_warm) call.multiplier = pr.warm.x();
       g = si.is_sphere() ? kernel_sphere_spheroid(si, a, sj, b, call) : kernel_spheroid_sphere(si, a, sj, b, call);
+      pr.warm.x() = call.multiplier;
+      pr.has_warm = std::isfinite(call.multiplier);
     }
     kc.add(call);
     // -delta is the gap between the projections of the bodies on n, a lower bound on their

@@ -49,8 +49,9 @@ struct Root {
 };
 
 // Root u > 0 of sum_{i<k} (c_i / (u + d_i))^2 = 1, where d_i >= 0, c_i >= 0 and some c_i > 0 with
-// d_i = 0. `g` = Q(1) - 1 says which side of the root u = 1 is (g < 0: y inside).
-Root solve_multiplier(const double* c, const double* d, int k, double g) {
+// d_i = 0. `g` = Q(1) - 1 says which side of the root u = 1 is (g < 0: y inside). `guess`: where
+// to start if it lies inside the bracket (from either side Newton on the concave h converges).
+Root solve_multiplier(const double* c, const double* d, int k, double g, double guess) {
   Root r;
   if (g == 0.0) return r;  // on the surface: t = 0
   double lo = 0.0, cmax = 0.0, sum = 0.0;
@@ -67,7 +68,7 @@ Root solve_multiplier(const double* c, const double* d, int k, double g) {
   // below is strict, so that a step landing on an already evaluated end counts as a failure.
   lo *= 1.0 - 8.0 * kEps;
   hi *= 1.0 + 8.0 * kEps;
-  double u = lo;
+  double u = guess > lo && guess < hi ? guess : lo;
   while (true) {
     if (r.iterations == kMaxIterations) {
       r.capped = true;
@@ -108,7 +109,7 @@ Root solve_multiplier(const double* c, const double* d, int k, double g) {
 
 // First-octant problem with sorted axes E[0] >= E[1] >= E[2] > 0 and Y[i] >= 0: fills W[i] =
 // x_i / E[i] of the closest point (sum W^2 = 1) and the iteration counts.
-void closest_sorted(const double* E, const double* Y, double* W, EllipsoidPoint& out) {
+void closest_sorted(const double* E, const double* Y, double* W, double warm_t, EllipsoidPoint& out) {
   W[0] = W[1] = W[2] = 0.0;
   int k = 3;  // axes still in play; the dropped ones (index >= k) have Y = 0 and x = 0
   while (k > 1) {
@@ -126,7 +127,9 @@ void closest_sorted(const double* E, const double* Y, double* W, EllipsoidPoint&
         idx[na++] = i;
         g += (Y[i] / E[i]) * (Y[i] / E[i]);
       }
-      const Root r = solve_multiplier(c, d, na, g);
+      const double em2 = E[m] * E[m];
+      const Root r = solve_multiplier(c, d, na, g, warm_t / em2 + 1.0);  // u = (t + e_m^2) / e_m^2
+      out.t = (r.u - 1.0) * em2;
       out.iterations = r.iterations;
       out.safeguard_steps = r.safeguard_steps;
       out.capped = r.capped;
@@ -159,7 +162,7 @@ void closest_sorted(const double* E, const double* Y, double* W, EllipsoidPoint&
 
 }  // namespace
 
-EllipsoidPoint closest_point_on_ellipsoid(const Vec3& semi_axes, const Vec3& y) noexcept {
+EllipsoidPoint closest_point_on_ellipsoid(const Vec3& semi_axes, const Vec3& y, double warm_t) noexcept {
   EllipsoidPoint out;
   // Sort the axes in decreasing length (o[k]: original index of sorted axis k).
   int o[3] = {0, 1, 2};
@@ -179,7 +182,7 @@ EllipsoidPoint closest_point_on_ellipsoid(const Vec3& semi_axes, const Vec3& y) 
   // root finder is spared subnormal numbers (u ~ y_m / e_m near the pole).
   const double tiny = 1e-100 * E[0];
   for (double& v : Y) v = v < tiny ? 0.0 : v;
-  closest_sorted(E, Y, W, out);
+  closest_sorted(E, Y, W, warm_t, out);
   double gnorm2 = 0.0, g[3];
   for (int k = 0; k < 3; ++k) {
     g[k] = W[k] / E[k];
@@ -200,12 +203,14 @@ EllipsoidPoint closest_point_on_ellipsoid(const Vec3& semi_axes, const Vec3& y) 
 }
 
 ContactGeometry sphere_ellipsoid(const Vec3& sphere_centre, double r, const ShapeDesc& e,
-                                 const Pose& pe, KernelStats* stats) {
+                                 const Pose& pe, KernelStats* stats, double* t) {
   require_ellipsoid(e);
   const Eigen::Matrix3d rot = pe.q.toRotationMatrix();
   const Vec3 y = rot.transpose() * (sphere_centre - pe.x);
-  const EllipsoidPoint cp = closest_point_on_ellipsoid(Vec3(e.a, e.b, e.c), y);
+  const EllipsoidPoint cp =
+      closest_point_on_ellipsoid(Vec3(e.a, e.b, e.c), y, t ? *t : std::numeric_limits<double>::quiet_NaN());
   if (stats) stats->add(cp);
+  if (t) *t = cp.t;
   const Vec3 n_out = rot * cp.n_out;
   const Vec3 q = pe.x + rot * cp.q;
   ContactGeometry g;
@@ -216,8 +221,8 @@ ContactGeometry sphere_ellipsoid(const Vec3& sphere_centre, double r, const Shap
 }
 
 ContactGeometry ellipsoid_sphere(const ShapeDesc& e, const Pose& pe, const Vec3& sphere_centre,
-                                 double r, KernelStats* stats) {
-  ContactGeometry g = sphere_ellipsoid(sphere_centre, r, e, pe, stats);
+                                 double r, KernelStats* stats, double* t) {
+  ContactGeometry g = sphere_ellipsoid(sphere_centre, r, e, pe, stats, t);
   g.n = -g.n;
   return g;
 }

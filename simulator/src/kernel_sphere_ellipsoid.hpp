@@ -23,6 +23,7 @@
 #include "shape.hpp"
 
 #include <cstdint>
+#include <limits>
 
 namespace tumbler {
 
@@ -35,8 +36,15 @@ struct EllipsoidPoint {
   int iterations = 0;         // root-finder iterations (0: a closed-form case)
   int safeguard_steps = 0;    // of which bisection steps (the Newton step left the bracket)
   bool capped = false;        // stopped at the iteration cap (never seen; see the tests)
+  // The Lagrange multiplier t of the root find (x_i = e_i^2 y_i / (t + e_i^2)); NaN where a
+  // closed form gave the point.
+  double t = std::numeric_limits<double>::quiet_NaN();
 };
-EllipsoidPoint closest_point_on_ellipsoid(const Vec3& semi_axes, const Vec3& y) noexcept;
+// `warm_t`: a guess of t (a previous solve's, for a point that has moved little; NaN: none). The
+// root find starts there instead of at its lower bound if the guess lies within its bracket; the
+// result is the same to the root find's tolerance.
+EllipsoidPoint closest_point_on_ellipsoid(const Vec3& semi_axes, const Vec3& y,
+                                          double warm_t = std::numeric_limits<double>::quiet_NaN()) noexcept;
 
 // Running totals over many calls, for reporting (pass to the kernels; optional).
 struct KernelStats {
@@ -58,12 +66,13 @@ struct KernelStats {
 };
 
 // A = sphere (centre s, radius r), B = ellipsoid: n points from the sphere to the ellipsoid.
+// `t` (optional): in, the warm start of closest_point_on_ellipsoid (NaN: none); out, its t.
 ContactGeometry sphere_ellipsoid(const Vec3& sphere_centre, double r, const ShapeDesc& e,
-                                 const Pose& pe, KernelStats* stats = nullptr);
+                                 const Pose& pe, KernelStats* stats = nullptr, double* t = nullptr);
 
 // A = ellipsoid, B = sphere: the same contact with n flipped.
 ContactGeometry ellipsoid_sphere(const ShapeDesc& e, const Pose& pe, const Vec3& sphere_centre,
-                                 double r, KernelStats* stats = nullptr);
+                                 double r, KernelStats* stats = nullptr, double* t = nullptr);
 
 // Broad phase: false only if the sphere, grown by `margin`, certainly misses the ellipsoid
 // (bounding sphere, then the oriented bounding box). Never false for a pair with delta > -margin.

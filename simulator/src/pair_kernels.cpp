@@ -21,7 +21,7 @@ void report(const KernelStats& s, PairCall& call) {
 ContactGeometry kernel_sphere_spheroid(const Species& a, const Pose& pa, const Species& b,
                                        const Pose& pb, PairCall& call) {
   KernelStats s;
-  const ContactGeometry g = sphere_ellipsoid(pa.x, a.radius, shape_desc(b), pb, &s);
+  const ContactGeometry g = sphere_ellipsoid(pa.x, a.radius, shape_desc(b), pb, &s, &call.multiplier);
   report(s, call);
   return g;
 }
@@ -29,7 +29,7 @@ ContactGeometry kernel_sphere_spheroid(const Species& a, const Pose& pa, const S
 ContactGeometry kernel_spheroid_sphere(const Species& a, const Pose& pa, const Species& b,
                                        const Pose& pb, PairCall& call) {
   KernelStats s;
-  const ContactGeometry g = ellipsoid_sphere(shape_desc(a), pa, pb.x, b.radius, &s);
+  const ContactGeometry g = ellipsoid_sphere(shape_desc(a), pa, pb.x, b.radius, &s, &call.multiplier);
   report(s, call);
   return g;
 }

@@ -20,6 +20,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 
 namespace tumbler {
 
@@ -37,12 +38,15 @@ inline ShapeDesc shape_desc(const Species& s) {
   return ShapeDesc{ax.x(), ax.y(), ax.z(), 2.0, 2.0};
 }
 
-// In: an optional warm start (spheroid pairs: the previous midway point, world frame) and the
-// solver settings.
-// Out: the midway point found, the iterations taken, whether the fallback ran and whether the
-// solve converged (false: the geometry is the best estimate, and the caller counts a failure).
+// In: an optional warm start (spheroid pairs: the previous midway point, world frame;
+// sphere-spheroid pairs: the previous closest point's multiplier, NaN for none) and the solver
+// settings.
+// Out: the midway point or the multiplier found, the iterations taken, whether the fallback ran
+// and whether the solve converged (false: the geometry is the best estimate, and the caller counts
+// a failure).
 struct PairCall {
   const Vec3* warm = nullptr;
+  double multiplier = std::numeric_limits<double>::quiet_NaN();  // sphere-spheroid: in and out
   SolverSettings solver;  // spheroid pairs: Newton's tolerance and cap
   Vec3 midway = Vec3::Zero();
   int iterations = 0;

@@ -28,7 +28,8 @@ struct Pair {
   std::int32_t i = 0, j = 0;
   Vec3 xi = Vec3::Zero();          // tangential spring (history), in the current tangent plane
   Vec3 f_prev = Vec3::Zero();      // previous step's force on i (for the entry/exit correction)
-  Vec3 warm = Vec3::Zero();        // spheroid pairs: the last midway point, in i's body frame
+  Vec3 warm = Vec3::Zero();        // spheroid pairs: the last midway point, in i's body frame;
+                                   // sphere-spheroid pairs: x, the closest point's multiplier
   double gap = 0.0;                // spheroid pairs: a lower bound on the distance between the
                                    // surfaces (0: unknown, evaluate); see forces.cpp
   bool has_warm = false;           // (the kernel's warm start; false: start cold)

@@ -463,6 +463,53 @@ TEST(KernelSphereEllipsoid, MatchesBruteForceReference) {
   }
 }
 
+TEST(KernelSphereEllipsoid, WarmStartSavesIterationsAndKeepsTheResult) {
+  // The root find started from the multiplier of the solve one time step before (the sphere moved
+  // by ~1e-3 of its size, the ellipsoid turned by ~1e-3 rad): the reference's contact to the same
+  // tolerance, the cold solve's to round-off, in fewer iterations. A guess outside the bracket
+  // (far off, or of the wrong sign) falls back to the cold start.
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> gauss;
+  for (const double ar : kAspectRatios) {
+    const ShapeDesc e = spheroid_from_aspect_ratio(ar);
+    const MeridianReference ref(e);
+    KernelStats cold, warm;
+    double worst_ref = 0.0, worst_cold = 0.0;
+    int failures = 0;
+    for (int i = 0; i < 20000; ++i) {
+      Case c = random_case(e, rng);
+      double t = std::numeric_limits<double>::quiet_NaN();
+      sphere_ellipsoid(c.s, c.r, e, c.pose, nullptr, &t);
+      c.s += 1e-3 * Vec3(gauss(rng), gauss(rng), gauss(rng));
+      c.pose.q = (c.pose.q * Eigen::Quaterniond(1.0, 5e-4 * gauss(rng), 5e-4 * gauss(rng), 5e-4 * gauss(rng)))
+                     .normalized();
+      c.known_foot = false;  // moved off the generated foot point
+      const ContactGeometry gc = sphere_ellipsoid(c.s, c.r, e, c.pose, &cold);
+      const ContactGeometry gw = sphere_ellipsoid(c.s, c.r, e, c.pose, &warm, &t);
+      for (const double bad : {1e6, -1e6, std::numeric_limits<double>::quiet_NaN()}) {
+        double guess = bad;
+        const ContactGeometry gb = sphere_ellipsoid(c.s, c.r, e, c.pose, nullptr, &guess);
+        failures += !(gb.delta == gc.delta && gb.n == gc.n && gb.point == gc.point);
+      }
+      Errors err;
+      if (!compare(c, e, ref, gw, err)) continue;
+      worst_ref = std::max({worst_ref, err.delta, err.n, err.p});
+      const double size = e.bounding_radius();
+      worst_cold = std::max({worst_cold, std::abs(gw.delta - gc.delta) / size, (gw.n - gc.n).cwiseAbs().maxCoeff(),
+                             (gw.point - gc.point).cwiseAbs().maxCoeff() / size});
+    }
+    std::printf("AR %5.2f warm start: iterations mean %.2f (cold %.2f), max %d (cold %d); against the "
+                "reference %.1e, against cold %.1e\n",
+                ar, warm.mean_iterations(), cold.mean_iterations(), warm.max_iterations, cold.max_iterations,
+                worst_ref, worst_cold);
+    EXPECT_LT(warm.mean_iterations(), cold.mean_iterations()) << "AR " << ar;
+    EXPECT_LE(worst_ref, kTol) << "AR " << ar;
+    EXPECT_LE(worst_cold, 1e-12) << "AR " << ar;
+    EXPECT_EQ(failures, 0) << "AR " << ar << ": a guess outside the bracket changed the result";
+    EXPECT_EQ(warm.capped + cold.capped, 0u);
+  }
+}
+
 TEST(KernelSphereEllipsoid, ReducesToSphereSphere) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> u(0.0, 1.0);
