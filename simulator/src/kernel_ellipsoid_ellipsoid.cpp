@@ -230,11 +230,12 @@ bool ellipsoids_may_touch(const ShapeDesc& ea, const Pose& pa, const ShapeDesc& 
   const double slack = 1e-12 * (ea.bounding_radius() + eb.bounding_radius() + d.norm());
   const double reach = ea.bounding_radius() + eb.bounding_radius() + margin + slack;
   if (d.squaredNorm() > reach * reach) return false;
-  // Oriented boxes (Gottschalk et al. 1996): R = R_A^T R_B, t = R_A^T d, in A's frame.
-  const Mat3 ra = pa.q.toRotationMatrix(), rb = pb.q.toRotationMatrix();
-  const Mat3 R = ra.transpose() * rb;
+  // Oriented boxes (Gottschalk et al. 1996): R = R_A^T R_B, t = R_A^T d, in A's frame (from the
+  // quaternions: one rotation matrix, not two and their product).
+  const Eigen::Quaterniond qa_inv = pa.q.conjugate();
+  const Mat3 R = (qa_inv * pb.q).toRotationMatrix();
   const Mat3 A = R.cwiseAbs().array() + 1e-12;  // guards near-parallel edges
-  const Vec3 t = ra.transpose() * d;
+  const Vec3 t = qa_inv * d;
   const Vec3 ha(ea.a, ea.b, ea.c), hb(eb.a, eb.b, eb.c);
   const double m = margin + slack;
   for (int i = 0; i < 3; ++i) {

@@ -235,7 +235,7 @@ bool sphere_ellipsoid_may_touch(const Vec3& sphere_centre, double r, const Shape
   const double reach = (r + margin) + 1e-12 * (r + margin + rb);
   const double outer = rb + reach;
   if (rel.squaredNorm() > outer * outer) return false;
-  const Vec3 y = pe.q.toRotationMatrix().transpose() * rel;
+  const Vec3 y = pe.q.conjugate() * rel;  // into the body frame
   const double half[3] = {e.a, e.b, e.c};
   double excess2 = 0.0;  // squared distance from the box to the sphere centre
   for (int i = 0; i < 3; ++i) {

@@ -161,8 +161,8 @@ void build_list(const Model& model, State& state) {
     out.clear();
     const Vec3 xi = wrapped(state.x[i]);
     const double ri = model.species[state.species[i]].radius;
-    // A partner's centre lies within this of x_i; a cell whose box is farther is skipped (less a
-    // relative 1e-12 for the rounding of the cell faces).
+    // A partner's centre lies within this of x_i; a cell whose box is farther (by more than a
+    // relative 1e-12, for the rounding of the cell faces) is skipped.
     const double reach = ri + r_max + skin, reach2 = reach * reach * (1.0 + 1e-12);
     // Along each axis the neighbouring cells (wrapped once here: integer division in the cell
     // loop below would cost more than the distance checks), the shift that brings their members
