@@ -21,8 +21,9 @@ namespace tumbler {
 // shares each (no barrier after kick_drift and move_wall), outside one they run serially.
 // predict writes the bulk's guesses only, into pred sized [n_bulk] (fixed particles' are their
 // state.v and w).
-// kick_drift adds the moved bulk's displacements since the list was built to `moved` (where the
-// list is valid).
+// kick_drift merges into `moved` the displacements since the list was built of the particles it
+// moves (where the list is valid; the two largest are exact values, so the merge order of the
+// threads does not matter).
 void kick_drift(const Model& model, State& state, Displacements& moved);
 void move_wall(const Model& model, State& state);
 void predict(const Model& model, const State& state, Predicted& pred);
