@@ -41,10 +41,7 @@ struct Displacements {
 
 // Squared displacement of bulk particle p since the build.
 [[gnu::always_inline]] inline double displacement2(const Domain& d, const State& state, int p) {
-  Vec3 r = state.x[p] - state.x_at_build[p];
-  for (int k = 0; k < 3; ++k)
-    if (d.periodic[k]) r[k] -= (d.hi[k] - d.lo[k]) * std::floor(r[k] / (d.hi[k] - d.lo[k]) + 0.5);
-  return r.squaredNorm();
+  return min_image(d, state.x_at_build[p], state.x[p]).squaredNorm();
 }
 
 // The bulk's Displacements, measured now (in parallel).
