@@ -17,14 +17,18 @@
 namespace tumbler {
 
 // Minimum-image separation b - a on the periodic axes of the domain.
+// In scalars, the vector formed once at the end: correcting one component of an Eigen vector in
+// place made g++ 12 store it to the stack over the vector's earlier store and reload the pair
+// (a store-forwarding stall, about 10 % of the sphere pass's samples in perf); this way the
+// sphere contact pass is 27 % faster and the drift, which measures displacements with it, 20 %.
 inline Vec3 min_image(const Domain& d, const Vec3& a, const Vec3& b) {
-  Vec3 r = b - a;
+  double r[3] = {b.x() - a.x(), b.y() - a.y(), b.z() - a.z()};
   for (int k = 0; k < 3; ++k) {
     if (!d.periodic[k]) continue;
     const double L = d.hi[k] - d.lo[k];
     r[k] -= L * std::floor(r[k] / L + 0.5);  // floor inlines; std::round is a libm call
   }
-  return r;
+  return Vec3(r[0], r[1], r[2]);
 }
 
 // The two largest squared displacements of bulk particles since the list was built (periodic
