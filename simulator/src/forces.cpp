@@ -1,7 +1,10 @@
 #include "forces.hpp"
 
 #include "neighbor.hpp"
+#include "chunk_queue.hpp"
 #include "rigid_body.hpp"
+
+#include <omp.h>
 
 #include <algorithm>
 #include <cmath>
@@ -28,6 +31,10 @@ void PairClasses::build(const Model& model, const State& state) {
 }
 
 namespace {
+
+// Chunks of the work-sharing queues (chunk_queue.hpp): a few microseconds of work each, so that
+// taking one costs little and the last ones even out the threads.
+constexpr std::size_t kPairChunk = 128, kParticleChunk = 64;
 
 // The geometry of pair k of a given type, or false if the broad phase finds it apart (only asked
 // for pairs not in contact at the previous step). `d` is x_j - x_i (nearest image).
@@ -142,174 +149,190 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
                         const std::vector<int>* indices, PairForces& out) {
   const std::size_t np = indices ? indices->size() : state.pairs.size();
   const double dt = model.dt;
-  long contacts = 0;
-  double max_overlap = 0.0;
-  KernelCounters kernel;
-  long worst_pair = -1;  // the pair of the largest overlap (the lowest index among equals)
-  double elastic_energy = 0.0, wall_power = 0.0;
-#pragma omp parallel if (np >= static_cast<std::size_t>(kParallelMin))
+  const bool parallel = np >= static_cast<std::size_t>(kParallelMin);
+  const int nt = parallel ? omp_get_max_threads() : 1;
+  ChunkQueue queue(np, kPairChunk, nt);
+  // Per thread: the counts and the largest overlap, which do not depend on the order; per chunk:
+  // the energy sums, added in chunk order below.
+  struct Sums {
+    long contacts = 0;
+    double max_overlap = 0.0;
+    long worst_pair = -1;  // the pair of the largest overlap (the lowest index among equals)
+    KernelCounters kernel;
+  };
+  std::vector<Sums> sums(static_cast<std::size_t>(nt));
+  std::vector<std::array<double, 2>> chunk_energy(queue.chunks());  // elastic energy, wall power
+#pragma omp parallel num_threads(nt) if (parallel)
   {
-    KernelCounters kc;  // per thread; integer sums, so the total is the same for any thread count
-    double my_worst = 0.0;
+    const int t = omp_get_thread_num();
+    long contacts = 0;
+    double max_overlap = 0.0;
     long my_pair = -1;
-#pragma omp for schedule(static) reduction(+ : contacts, elastic_energy, wall_power) reduction(max : max_overlap)
-    for (std::size_t m = 0; m < np; ++m) {
-      const std::size_t k = indices ? static_cast<std::size_t>((*indices)[m]) : m;
-      Pair& pr = state.pairs[k];
-      const int i = pr.i, j = pr.j;
-      const Species& si = model.species[state.species[i]];
-      const Species& sj = model.species[state.species[j]];
-      const Vec3 d = min_image(model.domain, state.x[i], state.x[j]);
-      out.state[k] = kApart;
-      ContactGeometry g;
-      if (!pair_geometry_at<T>(state, dt, model.solver, pr, si, sj, d, g, kc)) continue;  // neither now nor before
+    KernelCounters kc;
+    std::size_t chunk = 0;
+    while (queue.next(t, chunk)) {
+      double elastic_energy = 0.0, wall_power = 0.0;
+      for (std::size_t m = queue.begin(chunk); m < queue.end(chunk); ++m) {
+        const std::size_t k = indices ? static_cast<std::size_t>((*indices)[m]) : m;
+        Pair& pr = state.pairs[k];
+        const int i = pr.i, j = pr.j;
+        const Species& si = model.species[state.species[i]];
+        const Species& sj = model.species[state.species[j]];
+        const Vec3 d = min_image(model.domain, state.x[i], state.x[j]);
+        out.state[k] = kApart;
+        ContactGeometry g;
+        if (!pair_geometry_at<T>(state, dt, model.solver, pr, si, sj, d, g, kc)) continue;  // neither now nor before
 
-      const Vec3 bi = g.point - state.x[i], bj = g.point - (state.x[i] + d);  // branches from the centres
-      const ContactLaw& law = model.law(state.species[i], state.species[j]);
-      // Change of overlap over the step, from the drift velocities (state.v holds v_{n+1/2}).
-      const RelativeVelocity drift =
-          relative_velocity(g.n, state.v[i], state.w[i], bi, state.v[j], state.w[j], bj);
-      const double ddelta = drift.vn * dt;
+        const Vec3 bi = g.point - state.x[i], bj = g.point - (state.x[i] + d);  // branches from the centres
+        const ContactLaw& law = model.law(state.species[i], state.species[j]);
+        // Change of overlap over the step, from the drift velocities (state.v holds v_{n+1/2}).
+        const RelativeVelocity drift =
+            relative_velocity(g.n, state.v[i], state.w[i], bi, state.v[j], state.w[j], bj);
+        const double ddelta = drift.vn * dt;
 
-      // The dashpots see the particles' guesses of v_{n+1} (predict()); accumulate() makes them
-      // implicit in v_{n+1} from there, with each particle's damping matrix, for which a touching
-      // pair gives its gammas, doubled between two free bodies (a majorant of the bed's).
-      auto dashpot_velocity = [&] {
-        const bool j_free = j < state.n_bulk;  // fixed: as moved
-        return relative_velocity(g.n, pred.v[i], pred.w[i], bi, j_free ? pred.v[j] : state.v[j],
-                                 j_free ? pred.w[j] : state.w[j], bj);
-      };
-      auto set_damping = [&] {
-        const double kappa = j < state.n_bulk ? 2.0 : 1.0;
-        out.result[k].normal = g.n;
-        out.result[k].damp_n = kappa * law.gamma_n;
-        out.result[k].damp_t = kappa * law.gamma_t;
-      };
-      // The contact points' relative velocity at t_n + s dt, where the contact begins or ends
-      // within the step: the drift velocity (the step's mean) moved by the accelerations at t_n.
-      auto velocity_at = [&](double s) {
-        const bool j_free = j < state.n_bulk;
-        const RelativeVelocity acc =
-            relative_velocity(g.n, state.a[i], state.alpha[i], bi, j_free ? state.a[j] : Vec3::Zero(),
-                              j_free ? state.alpha[j] : Vec3::Zero(), bj);
-        RelativeVelocity rv = drift;
-        rv.vn += (s - 0.5) * dt * acc.vn;
-        rv.vt += (s - 0.5) * dt * acc.vt;
-        return rv;
-      };
-
-      if (g.delta > 0.0 && pr.in_contact) {
-        // Advance the tangential spring with the half-step slip (midpoint rule), then project.
-        // The slip is tangent to the new normal already, so one projection (of the old spring)
-        // suffices.
-        project_spring(pr.xi, g.n);
-        pr.xi += drift.vt * dt;
-        const ContactForce f = contact_force(law, g.delta, g.n, dashpot_velocity(), pr.xi);
-        out.result[k].f_open = f.total();
-        out.state[k] = kTouching;
-        set_damping();
-        pr.f_prev = f.total();
-      } else if (g.delta > 0.0) {
-        // Just closed, at t_n + tau: the relative normal motion before the touch is free flight
-        // under the accelerations at t_n (the pair's own force is 0 then), as in the drift.
-        const NormalMotion nm = normal_motion<T>(model, state, pr, law, g.n, bi, bj);
-        const double u_n = drift.vn - 0.5 * dt * nm.alpha;
-        const double tau = crossing_time(g.delta - ddelta, u_n, 0.5 * nm.alpha, dt);
-        const double inside = 1.0 - tau / dt;
-        pr.xi = drift.vt * (dt * inside);  // the slip after the touch
-        // The force at the touch: springs 0, the dashpots at the velocity of that instant. Over
-        // the rest of the step the pair's force runs from it to its value f at t_{n+1}, whose
-        // normal dashpot sees the approach speed u_{n+1} that this gives (implicitly):
-        //   u_{n+1} = u_touch + dt_in alpha_n + dt_in / 2 w (F_touch + F_el - gamma_n u_{n+1}),
-        // dt_in = inside dt, the other forces on the two bodies held at t_n. F_el is taken at
-        // the overlap corrected by the drift this force causes within the step (below), which
-        // Verlet's drift missed. The dashpot is then held fixed in the kick (no damping matrix);
-        // being implicit in u_{n+1} it is stable for any stiffness and lever arm (an explicit
-        // predictor is not: for thin discs, whose rim contacts act through lever arms of the disc
-        // radius, the Adams-Bashforth predictor went unstable at t_c/50). With the drift added, taking this speed from the whole half kick instead (as before the
-        // drift was) leaves an error in e linear in the phase of the touch (-5e-3 to +1.4e-3 at
-        // e = 0.1, t_c/50; docs/contact-model.md).
-        Vec3 xi_touch = Vec3::Zero();
-        const RelativeVelocity v_touch = velocity_at(tau / dt);
-        const Vec3 f_touch = contact_force(law, 0.0, g.n, v_touch, xi_touch).rest;
-        const double touch_n = f_touch.dot(g.n), dt_in = inside * dt;
-        auto force_at = [&](double delta) {
-          RelativeVelocity rv = dashpot_velocity();
-          rv.vn = (v_touch.vn + dt_in * nm.alpha + 0.5 * dt_in * nm.w * (touch_n - law.kn * delta)) /
-                  (1.0 + 0.5 * dt_in * nm.w * law.gamma_n);
-          return contact_force(law, delta, g.n, rv, pr.xi);
+        // The dashpots see the particles' guesses of v_{n+1} (predict()); accumulate() makes them
+        // implicit in v_{n+1} from there, with each particle's damping matrix, for which a touching
+        // pair gives its gammas, doubled between two free bodies (a majorant of the bed's).
+        auto dashpot_velocity = [&] {
+          const bool j_free = j < state.n_bulk;  // fixed: as moved
+          return relative_velocity(g.n, pred.v[i], pred.w[i], bi, j_free ? pred.v[j] : state.v[j],
+                                   j_free ? pred.w[j] : state.w[j], bj);
         };
-        ContactForce f = force_at(g.delta);
-        // The drift the contact's force causes by t_{n+1}: its moment about t_{n+1},
-        // dt_in^2 (2 F_touch + F) / 6, over the masses.
-        const double moment = dt_in * dt_in / 6.0;
-        const double delta = g.delta + nm.w * moment * (2.0 * touch_n + f.total().dot(g.n));
-        if (delta > 0.0) f = force_at(delta);
-        out.result[k].f_open = f.total();
-        out.f_close[k] = inside * (f.total() + f_touch);  // the trapezoid over dt_in, per dt/2
-        out.f_drift[k] = moment * (2.0 * f_touch + f.total()) / (0.5 * dt * dt);
-        out.state[k] = kClosed;
-        pr.f_prev = f.total();
-      } else if (pr.in_contact) {
-        // Just opened, at t_n + tau: over [t_n, t_n + tau] the pair's force ran from f_prev to its
-        // value at delta = 0 (the dashpots alone, at the velocity of the separation), and the
-        // relative normal motion with it:
-        //   delta(t) = delta_n + u_n t + alpha_n t^2 / 2 + w (F_sep - F_n) t^3 / (6 tau),
-        // whose root and end speed are found by fixed-point iteration from constant force (three
-        // passes; F_sep is a small fraction of F_n). Close the step with the trapezoid over that
-        // part, open the next with 0.
-        const NormalMotion nm = normal_motion<T>(model, state, pr, law, g.n, bi, bj);
-        const double u_n = drift.vn - 0.5 * dt * nm.alpha, own_n = pr.f_prev.dot(g.n);
-        double tau = 0.0, u_sep = u_n, sep_n = own_n;
-        for (int it = 0; it < 3; ++it) {
-          const double jerk = nm.w * (sep_n - own_n);  // times tau: the change of acceleration
-          tau = crossing_time(g.delta - ddelta, u_n, 0.5 * nm.alpha + jerk / 6.0, dt);
-          u_sep = u_n + tau * (nm.alpha + 0.5 * jerk);
-          sep_n = -law.gamma_n * u_sep;
+        auto set_damping = [&] {
+          const double kappa = j < state.n_bulk ? 2.0 : 1.0;
+          out.result[k].normal = g.n;
+          out.result[k].damp_n = kappa * law.gamma_n;
+          out.result[k].damp_t = kappa * law.gamma_t;
+        };
+        // The contact points' relative velocity at t_n + s dt, where the contact begins or ends
+        // within the step: the drift velocity (the step's mean) moved by the accelerations at t_n.
+        auto velocity_at = [&](double s) {
+          const bool j_free = j < state.n_bulk;
+          const RelativeVelocity acc =
+              relative_velocity(g.n, state.a[i], state.alpha[i], bi, j_free ? state.a[j] : Vec3::Zero(),
+                                j_free ? state.alpha[j] : Vec3::Zero(), bj);
+          RelativeVelocity rv = drift;
+          rv.vn += (s - 0.5) * dt * acc.vn;
+          rv.vt += (s - 0.5) * dt * acc.vt;
+          return rv;
+        };
+
+        if (g.delta > 0.0 && pr.in_contact) {
+          // Advance the tangential spring with the half-step slip (midpoint rule), then project.
+          // The slip is tangent to the new normal already, so one projection (of the old spring)
+          // suffices.
+          project_spring(pr.xi, g.n);
+          pr.xi += drift.vt * dt;
+          const ContactForce f = contact_force(law, g.delta, g.n, dashpot_velocity(), pr.xi);
+          out.result[k].f_open = f.total();
+          out.state[k] = kTouching;
+          set_damping();
+          pr.f_prev = f.total();
+        } else if (g.delta > 0.0) {
+          // Just closed, at t_n + tau: the relative normal motion before the touch is free flight
+          // under the accelerations at t_n (the pair's own force is 0 then), as in the drift.
+          const NormalMotion nm = normal_motion<T>(model, state, pr, law, g.n, bi, bj);
+          const double u_n = drift.vn - 0.5 * dt * nm.alpha;
+          const double tau = crossing_time(g.delta - ddelta, u_n, 0.5 * nm.alpha, dt);
+          const double inside = 1.0 - tau / dt;
+          pr.xi = drift.vt * (dt * inside);  // the slip after the touch
+          // The force at the touch: springs 0, the dashpots at the velocity of that instant. Over
+          // the rest of the step the pair's force runs from it to its value f at t_{n+1}, whose
+          // normal dashpot sees the approach speed u_{n+1} that this gives (implicitly):
+          //   u_{n+1} = u_touch + dt_in alpha_n + dt_in / 2 w (F_touch + F_el - gamma_n u_{n+1}),
+          // dt_in = inside dt, the other forces on the two bodies held at t_n. F_el is taken at
+          // the overlap corrected by the drift this force causes within the step (below), which
+          // Verlet's drift missed. The dashpot is then held fixed in the kick (no damping matrix);
+          // being implicit in u_{n+1} it is stable for any stiffness and lever arm (an explicit
+          // predictor is not: for thin discs, whose rim contacts act through lever arms of the disc
+          // radius, the Adams-Bashforth predictor went unstable at t_c/50). With the drift added,
+          // taking this speed from the whole half kick instead (as before the drift was) leaves an
+          // error in e linear in the phase of the touch (-5e-3 to +1.4e-3 at e = 0.1, t_c/50;
+          // docs/contact-model.md).
+          Vec3 xi_touch = Vec3::Zero();
+          const RelativeVelocity v_touch = velocity_at(tau / dt);
+          const Vec3 f_touch = contact_force(law, 0.0, g.n, v_touch, xi_touch).rest;
+          const double touch_n = f_touch.dot(g.n), dt_in = inside * dt;
+          auto force_at = [&](double delta) {
+            RelativeVelocity rv = dashpot_velocity();
+            rv.vn = (v_touch.vn + dt_in * nm.alpha + 0.5 * dt_in * nm.w * (touch_n - law.kn * delta)) /
+                    (1.0 + 0.5 * dt_in * nm.w * law.gamma_n);
+            return contact_force(law, delta, g.n, rv, pr.xi);
+          };
+          ContactForce f = force_at(g.delta);
+          // The drift the contact's force causes by t_{n+1}: its moment about t_{n+1},
+          // dt_in^2 (2 F_touch + F) / 6, over the masses.
+          const double moment = dt_in * dt_in / 6.0;
+          const double delta = g.delta + nm.w * moment * (2.0 * touch_n + f.total().dot(g.n));
+          if (delta > 0.0) f = force_at(delta);
+          out.result[k].f_open = f.total();
+          out.f_close[k] = inside * (f.total() + f_touch);  // the trapezoid over dt_in, per dt/2
+          out.f_drift[k] = moment * (2.0 * f_touch + f.total()) / (0.5 * dt * dt);
+          out.state[k] = kClosed;
+          pr.f_prev = f.total();
+        } else if (pr.in_contact) {
+          // Just opened, at t_n + tau: over [t_n, t_n + tau] the pair's force ran from f_prev to its
+          // value at delta = 0 (the dashpots alone, at the velocity of the separation), and the
+          // relative normal motion with it:
+          //   delta(t) = delta_n + u_n t + alpha_n t^2 / 2 + w (F_sep - F_n) t^3 / (6 tau),
+          // whose root and end speed are found by fixed-point iteration from constant force (three
+          // passes; F_sep is a small fraction of F_n). Close the step with the trapezoid over that
+          // part, open the next with 0.
+          const NormalMotion nm = normal_motion<T>(model, state, pr, law, g.n, bi, bj);
+          const double u_n = drift.vn - 0.5 * dt * nm.alpha, own_n = pr.f_prev.dot(g.n);
+          double tau = 0.0, u_sep = u_n, sep_n = own_n;
+          for (int it = 0; it < 3; ++it) {
+            const double jerk = nm.w * (sep_n - own_n);  // times tau: the change of acceleration
+            tau = crossing_time(g.delta - ddelta, u_n, 0.5 * nm.alpha + jerk / 6.0, dt);
+            u_sep = u_n + tau * (nm.alpha + 0.5 * jerk);
+            sep_n = -law.gamma_n * u_sep;
+          }
+          const double frac = tau / dt;
+          Vec3 xi = pr.xi;
+          project_spring(xi, g.n);
+          RelativeVelocity v_sep = velocity_at(frac);
+          v_sep.vn = u_sep;
+          const Vec3 f_end = contact_force(law, 0.0, g.n, v_sep, xi).rest;
+          const Vec3& f0 = pr.f_prev;
+          out.state[k] = kOpened;
+          out.f_close[k] = frac * (f0 + f_end) - f0;
+          // Moment about t_{n+1} of that force, per dt^2/2, less Verlet's F_n: with a = frac,
+          //   2 [F_n (a - a^2/2) + (F_sep - F_n)(a/2 - a^2/3)] - F_n.
+          out.f_drift[k] =
+              2.0 * (f0 * (frac - 0.5 * frac * frac) + (f_end - f0) * (0.5 * frac - frac * frac / 3.0)) - f0;
+          pr.xi.setZero();
+          pr.f_prev.setZero();
+          pr.in_contact = false;
         }
-        const double frac = tau / dt;
-        Vec3 xi = pr.xi;
-        project_spring(xi, g.n);
-        RelativeVelocity v_sep = velocity_at(frac);
-        v_sep.vn = u_sep;
-        const Vec3 f_end = contact_force(law, 0.0, g.n, v_sep, xi).rest;
-        const Vec3& f0 = pr.f_prev;
-        out.state[k] = kOpened;
-        out.f_close[k] = frac * (f0 + f_end) - f0;
-        // Moment about t_{n+1} of that force, per dt^2/2, less Verlet's F_n: with a = frac,
-        //   2 [F_n (a - a^2/2) + (F_sep - F_n)(a/2 - a^2/3)] - F_n.
-        out.f_drift[k] = 2.0 * (f0 * (frac - 0.5 * frac * frac) + (f_end - f0) * (0.5 * frac - frac * frac / 3.0)) - f0;
-        pr.xi.setZero();
-        pr.f_prev.setZero();
-        pr.in_contact = false;
+        if (out.state[k] == kApart) continue;
+        out.result[k].b_i = bi;
+        out.result[k].b_j = bj;
+        if (out.state[k] == kOpened) continue;
+        pr.in_contact = true;
+        ++contacts;
+        elastic_energy += 0.5 * (law.kn * g.delta * g.delta + law.kt * pr.xi.squaredNorm());
+        if (j >= state.n_bulk) wall_power += pr.f_prev.dot(state.v[j] + state.w[j].cross(bj));
+        const double rel = g.delta / std::min(si.min_semi_axis(), sj.min_semi_axis());
+        if (rel > max_overlap || (rel == max_overlap && rel > 0.0 && static_cast<long>(k) < my_pair))
+          max_overlap = rel, my_pair = static_cast<long>(k);
       }
-      if (out.state[k] == kApart) continue;
-      out.result[k].b_i = bi;
-      out.result[k].b_j = bj;
-      if (out.state[k] == kOpened) continue;
-      pr.in_contact = true;
-      ++contacts;
-      elastic_energy += 0.5 * (law.kn * g.delta * g.delta + law.kt * pr.xi.squaredNorm());
-      if (j >= state.n_bulk) wall_power += pr.f_prev.dot(state.v[j] + state.w[j].cross(bj));
-      const double rel = g.delta / std::min(si.min_semi_axis(), sj.min_semi_axis());
-      max_overlap = std::max(max_overlap, rel);
-      if (rel > my_worst) my_worst = rel, my_pair = static_cast<long>(k);
+      chunk_energy[chunk] = {elastic_energy, wall_power};
     }
-#pragma omp critical(tumbler_kernel_counters)
-    {
-      kernel.merge(kc);
-      // max_overlap is reduced by now (the loop's barrier): the thread that holds it names the
-      // pair, the lowest index on a tie, so the choice does not depend on the thread count.
-      if (my_pair >= 0 && my_worst == max_overlap && (worst_pair < 0 || my_pair < worst_pair)) worst_pair = my_pair;
-    }
+    Sums& my = sums[static_cast<std::size_t>(t)];
+    my.contacts = contacts;
+    my.max_overlap = max_overlap;
+    my.worst_pair = my_pair;
+    my.kernel = kc;
   }
   ForceCounters c;
-  c.contacts = contacts;
-  c.max_overlap = max_overlap;
-  c.max_overlap_pair = worst_pair;
-  c.kernel = kernel;
-  c.elastic_energy = elastic_energy;
-  c.wall_power = wall_power;
+  for (const Sums& t : sums) {  // the largest overlap; on a tie the lower pair index
+    c.contacts += t.contacts;
+    c.kernel.merge(t.kernel);
+    if (t.worst_pair >= 0 && (t.max_overlap > c.max_overlap ||
+                              (t.max_overlap == c.max_overlap && t.worst_pair < c.max_overlap_pair)))
+      c.max_overlap = t.max_overlap, c.max_overlap_pair = t.worst_pair;
+  }
+  for (const auto& e : chunk_energy) c.elastic_energy += e[0], c.wall_power += e[1];
   return c;
 }
 
@@ -548,10 +571,17 @@ void accumulate(const Model& model, const State& state, const Predicted& pred, c
   out.t_close.resize(nb);
   out.f_drift.resize(nb);
   out.t_drift.resize(nb);
-#pragma omp parallel for schedule(static) if (nb >= kParallelMin)
-  for (int p = 0; p < nb; ++p) {
-    if (model.species[state.species[p]].is_sphere()) gather<true>(model, state, pred, inc, pf, p, out);
-    else gather<false>(model, state, pred, inc, pf, p, out);
+  const int nt = nb >= kParallelMin ? omp_get_max_threads() : 1;
+  ChunkQueue queue(static_cast<std::size_t>(nb), kParticleChunk, nt);
+#pragma omp parallel num_threads(nt) if (nt > 1)
+  {
+    const int t = omp_get_thread_num();
+    std::size_t chunk = 0;
+    while (queue.next(t, chunk))
+      for (int p = static_cast<int>(queue.begin(chunk)); p < static_cast<int>(queue.end(chunk)); ++p) {
+        if (model.species[state.species[p]].is_sphere()) gather<true>(model, state, pred, inc, pf, p, out);
+        else gather<false>(model, state, pred, inc, pf, p, out);
+      }
   }
 }
 

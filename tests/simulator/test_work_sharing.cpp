@@ -1,0 +1,130 @@
+// The work-sharing queue with stealing (chunk_queue.hpp) and what it promises the contact pass:
+// every index taken exactly once however unevenly the threads run, and totals that do not depend
+// on the thread count.
+#include "chunk_queue.hpp"
+#include "forces.hpp"
+#include "neighbor.hpp"
+#include "sim_fixtures.hpp"
+
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <atomic>
+#include <chrono>
+#include <random>
+#include <thread>
+#include <vector>
+
+using namespace tumbler;
+using namespace tumbler::testing;
+
+namespace {
+
+// Runs a queue over n indices with `threads` threads, thread 0 starting `delay` late; returns the
+// thread that ran each chunk, and counts per index in `hits`.
+std::vector<int> run_queue(std::size_t n, std::size_t chunk, int threads, std::chrono::milliseconds delay,
+                           std::vector<std::atomic<int>>& hits) {
+  ChunkQueue q(n, chunk, threads);
+  std::vector<int> ran(q.chunks(), -1);
+  std::vector<std::vector<std::size_t>> order(static_cast<std::size_t>(threads));
+#pragma omp parallel num_threads(threads)
+  {
+    const int t = omp_get_thread_num();
+    if (t == 0) std::this_thread::sleep_for(delay);
+    std::size_t c = 0;
+    while (q.next(t, c)) {
+      ran[c] = t;
+      for (std::size_t i = q.begin(c); i < q.end(c); ++i) hits[i].fetch_add(1);
+      std::this_thread::sleep_for(std::chrono::microseconds(20));  // some work per chunk
+    }
+  }
+  return ran;
+}
+
+}  // namespace
+
+TEST(ChunkQueue, EveryIndexOnceAndTheLateThreadsWorkTaken) {
+  const std::size_t n = 10007, chunk = 13;  // a last chunk of 10007 - 769 * 13 = 10
+  for (int threads : {1, 2, 3, 4}) {
+    std::vector<std::atomic<int>> hits(n);
+    const std::vector<int> ran = run_queue(n, chunk, threads, std::chrono::milliseconds(threads > 1 ? 300 : 0), hits);
+    for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(hits[i].load(), 1) << "index " << i << ", " << threads << " threads";
+    const std::size_t chunks = ran.size();
+    ASSERT_EQ(chunks, 770u);
+    if (threads == 1) continue;
+    // Thread 0's own range is chunks [0, chunks / threads); starting 300 ms late (the others
+    // take well under 0.1 ms per chunk), it finds most of its range taken by the others.
+    const std::size_t own_end = chunks / static_cast<std::size_t>(threads);
+    std::size_t stolen = 0;
+    for (std::size_t c = 0; c < own_end; ++c) stolen += ran[c] != 0;
+    EXPECT_GT(stolen, own_end / 2) << threads << " threads";
+    // Stolen from the back: the chunks thread 0 ran itself are the first of its range.
+    std::size_t c = 0;
+    while (c < own_end && ran[c] == 0) ++c;
+    for (; c < own_end; ++c) EXPECT_NE(ran[c], 0) << "chunk " << c << ", " << threads << " threads";
+  }
+}
+
+TEST(ChunkQueue, EmptyAndSmallerThanOneChunk) {
+  ChunkQueue none(0, 64, 2);
+  std::size_t c = 99;
+  EXPECT_EQ(none.chunks(), 0u);
+  EXPECT_FALSE(none.next(0, c));
+  EXPECT_FALSE(none.next(1, c));
+  ChunkQueue one(5, 64, 2);  // one chunk, in thread 1's range (chunks * 1 / 2 = 0 .. 1)
+  ASSERT_EQ(one.chunks(), 1u);
+  ASSERT_TRUE(one.next(0, c));  // thread 0 has none of its own: it takes thread 1's
+  EXPECT_EQ(c, 0u);
+  EXPECT_EQ(one.begin(c), 0u);
+  EXPECT_EQ(one.end(c), 5u);
+  EXPECT_FALSE(one.next(1, c));
+  EXPECT_FALSE(one.next(0, c));
+}
+
+TEST(PairPass, TotalsAreTheSameForAnyThreadCount) {
+  // 1331 overlapping spheres (spacing 0.98 for diameter 1, jittered, random velocities) over a
+  // floor of 400 fixed spheres given velocities (as a moving wall's): over 3000 pairs, so the pass
+  // runs in parallel. The elastic energy and the wall's power are sums over pairs; they must be
+  // the same bit for bit with 1 to 4 threads, as the energy guard and the wall's work in the
+  // checkpoint (kill-and-resume) rest on them.
+  const ContactLaw law = law_from(0.5, 0.05, 0.25, 0.5);
+  const Model m = box_model({sphere("s", 0.5, 0.5), sphere("wall", 0.5, 0.5, true)}, law, 1e-3, Vec3(0, 0, -2),
+                            Vec3(11, 11, 11), {true, true, false}, Vec3(0, 0, -9.81), 1.0);
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<P> ps;
+  for (int k = 0; k < 1331; ++k) {
+    const Vec3 x(0.98 * (k % 11) + 0.5, 0.98 * ((k / 11) % 11) + 0.5, 0.98 * (k / 121) + 0.5);
+    ps.push_back({0, x + 0.005 * Vec3(u(rng), u(rng), u(rng)), Vec3(u(rng), u(rng), u(rng)),
+                  Vec3(u(rng), u(rng), u(rng))});
+  }
+  for (int k = 0; k < 400; ++k)
+    ps.push_back({1, Vec3(0.55 * (k % 20) + 0.3, 0.55 * (k / 20) + 0.3, -0.48), Vec3(u(rng), u(rng), 0.0)});
+  State s0 = make_state(m, ps);
+  build_list(m, s0);
+  ASSERT_GT(s0.pairs.size(), 3000u);
+  Predicted pred;
+  pred.v.assign(s0.v.begin(), s0.v.begin() + s0.n_bulk);
+  pred.w.assign(s0.w.begin(), s0.w.begin() + s0.n_bulk);
+  const int threads = omp_get_max_threads();
+  std::vector<ForceCounters> totals;
+  for (int nt : {1, 2, 3, 4}) {
+    omp_set_num_threads(nt);
+    State s = s0;
+    PairForces pf;
+    totals.push_back(compute_pair_forces(m, s, pred, PairType::SphereSphere, nullptr, pf));
+  }
+  omp_set_num_threads(threads);
+  const ForceCounters& one = totals[0];
+  ASSERT_GT(one.contacts, 3000);
+  EXPECT_GT(one.elastic_energy, 0.0);
+  EXPECT_NE(one.wall_power, 0.0);
+  for (std::size_t k = 1; k < totals.size(); ++k) {
+    SCOPED_TRACE(::testing::Message() << k + 1 << " threads");
+    EXPECT_EQ(totals[k].contacts, one.contacts);
+    EXPECT_EQ(totals[k].elastic_energy, one.elastic_energy);
+    EXPECT_EQ(totals[k].wall_power, one.wall_power);
+    EXPECT_EQ(totals[k].max_overlap, one.max_overlap);
+    EXPECT_EQ(totals[k].max_overlap_pair, one.max_overlap_pair);
+  }
+}
