@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 namespace tumbler {
 
@@ -95,17 +96,35 @@ inline Vec3 angular_accel(const Species& s, const Eigen::Quaterniond& q, const V
 
 void kick(const Model& model, State& state, const ParticleForces& pf) {
   const double h = 0.5 * model.dt;
+  const double c = h * model.dt;
   const int nb = state.n_bulk;
+  // A sphere's kick multiplies by its species' 1/m and 1/I: divided per particle, its four vector
+  // quotients and one scalar one took a third of this loop's time (AR 1, one thread: the
+  // integration stage 0.055 -> 0.046 ms/step).
+  std::vector<double> inv_mass(model.species.size()), inv_inertia(model.species.size());
+  for (std::size_t k = 0; k < model.species.size(); ++k) {
+    inv_mass[k] = 1.0 / model.species[k].mass;
+    inv_inertia[k] = model.species[k].is_sphere() ? 1.0 / model.species[k].inertia : 0.0;
+  }
 #pragma omp parallel for schedule(static) if (nb >= kParallelMin)
   for (int p = 0; p < nb; ++p) {
     const Species& s = model.species[state.species[p]];
-    state.v[p] += h * accel(model, s, pf.f_close[p]);
     // The drift Verlet's x_{n+1} = x_n + dt v_n + dt^2/2 a_n missed where contacts closed or
     // opened within the step, for the next drift to add (the forces of this step were evaluated
-    // without it, as their contacts are written; PairForces::f_drift).
-    const double c = h * model.dt;
+    // without it, as their contacts are written; PairForces::f_drift): shift and turn.
+    if (s.is_sphere()) {
+      const double im = inv_mass[state.species[p]], ii = inv_inertia[state.species[p]];
+      state.v[p] += h * (im * pf.f_close[p] + model.gravity);
+      state.shift[p] = (c * im) * pf.f_drift[p];
+      state.turn[p].setZero();
+      state.w[p] += (h * ii) * pf.t_close[p];
+      state.a[p] = im * pf.f_open[p] + model.gravity;
+      state.alpha[p] = ii * pf.t_open[p];
+      continue;
+    }
+    state.v[p] += h * accel(model, s, pf.f_close[p]);
     state.shift[p] = (c / s.mass) * pf.f_drift[p];
-    state.turn[p] = s.is_sphere() ? Vec3::Zero() : Vec3(c * inverse_inertia_times(state.q[p], s.inertia_body, pf.t_drift[p]));
+    state.turn[p] = c * inverse_inertia_times(state.q[p], s.inertia_body, pf.t_drift[p]);
     state.w[p] += h * angular_accel(s, state.q[p], pf.t_close[p]);
     state.a[p] = accel(model, s, pf.f_open[p]);
     state.alpha[p] = angular_accel(s, state.q[p], pf.t_open[p]);
