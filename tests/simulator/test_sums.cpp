@@ -1,0 +1,141 @@
+// The per-particle sums (forces.cpp accumulate()): the implicit correction of a sphere's dashpots
+// against a dense solve of its 6 x 6 system built here from the pair results, and the batched
+// solve's independence of the lane a particle takes and of the particles it is batched with.
+#include "forces.hpp"
+#include "neighbor.hpp"
+#include "sim_fixtures.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+
+#include <cstring>
+#include <random>
+#include <vector>
+
+using namespace tumbler;
+using namespace tumbler::testing;
+
+namespace {
+
+constexpr int kBulk = 20;  // more than two batches of 8: lanes and batch partners vary
+
+Model scene() {
+  return box_model({sphere("ball", 0.5, 1.3), sphere("post", 0.4, 1.0, true)}, law_from(0.1, 0.05, 0.5, 0.5), 1e-3,
+                   Vec3(-10, -10, -10), Vec3(70, 10, 10), {false, false, false}, Vec3(0, 0, -9.81), 1.0);
+}
+
+// kBulk spheres 3 apart along x, each touching 3 fixed spheres in random directions (overlap 0.02),
+// with random velocities; `reversed` numbers the same bulk spheres backwards. The predicted
+// velocities differ from the velocities by a random kick.
+struct Scene {
+  State state;
+  Predicted pred;
+};
+Scene make(const Model& m, bool reversed) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  auto random_vec = [&] { return Vec3(u(rng), u(rng), u(rng)); };
+  std::vector<P> bulk(kBulk), posts;
+  std::vector<Vec3> pv(kBulk), pw(kBulk);
+  for (int p = 0; p < kBulk; ++p) {
+    const Vec3 x(3.0 * p, 0.0, 0.0);
+    bulk[p] = {0, x, random_vec(), random_vec()};
+    pv[p] = bulk[p].v + 0.1 * random_vec();
+    pw[p] = bulk[p].w + 0.1 * random_vec();
+    for (int c = 0; c < 3; ++c) posts.push_back({1, x + (0.9 - 0.02) * random_vec().normalized()});
+  }
+  std::vector<P> ps;
+  Scene s;
+  for (int q = 0; q < kBulk; ++q) ps.push_back(bulk[reversed ? kBulk - 1 - q : q]);
+  ps.insert(ps.end(), posts.begin(), posts.end());
+  s.state = make_state(m, ps);
+  for (int q = 0; q < kBulk; ++q) {
+    s.pred.v.push_back(pv[reversed ? kBulk - 1 - q : q]);
+    s.pred.w.push_back(pw[reversed ? kBulk - 1 - q : q]);
+  }
+  return s;
+}
+
+// Two evaluations (the second finds every contact touching, so its dashpots enter the damping
+// matrices), then the sums.
+struct Sums {
+  PairForces pairs;
+  ParticleForces particles;
+};
+Sums evaluate(const Model& m, Scene& s) {
+  build_list(m, s.state);
+  Sums out;
+  for (int k = 0; k < 2; ++k) compute_pair_forces(m, s.state, s.pred, PairType::SphereSphere, nullptr, out.pairs);
+  PairIncidence inc;
+  inc.build(s.state);
+  accumulate(m, s.state, s.pred, inc, out.pairs, out.particles);
+  return out;
+}
+
+Eigen::Matrix3d cross_matrix(const Vec3& b) {
+  Eigen::Matrix3d c;
+  c << 0, -b.z(), b.y(), b.z(), 0, -b.x(), -b.y(), b.x(), 0;
+  return c;
+}
+
+}  // namespace
+
+TEST(Sums, SphereCorrectionSolvesItsDampedSystem) {
+  const Model m = scene();
+  Scene s = make(m, false);
+  const Sums r = evaluate(m, s);
+  const Species& ball = m.species[0];
+  const double h = 0.5 * m.dt;
+  int touching = 0;
+  for (int p = 0; p < kBulk; ++p) {
+    // The pair forces at the guess, and D = sum J^T G J, J = [1, -[b]x], G = gt 1 + (gn - gt) n n^T
+    Vec3 F = Vec3::Zero(), T = Vec3::Zero();
+    Eigen::Matrix<double, 6, 6> D = Eigen::Matrix<double, 6, 6>::Zero();
+    for (std::size_t k = 0; k < s.state.pairs.size(); ++k) {
+      if (s.state.pairs[k].i != p) continue;
+      ASSERT_EQ(r.pairs.state[k], kTouching);
+      ++touching;
+      const PairResult& q = r.pairs.result[k];
+      F += q.f_open;
+      T += q.b_i.cross(q.f_open);
+      Eigen::Matrix<double, 3, 6> J;
+      J << Eigen::Matrix3d::Identity(), -cross_matrix(q.b_i);
+      const Eigen::Matrix3d G =
+          q.damp_t * Eigen::Matrix3d::Identity() + (q.damp_n - q.damp_t) * q.normal * q.normal.transpose();
+      D += J.transpose() * G * J;
+    }
+    Eigen::Matrix<double, 6, 6> A = h * D;
+    A.diagonal().head<3>().array() += ball.mass;
+    A.diagonal().tail<3>().array() += ball.inertia;
+    Eigen::Matrix<double, 6, 1> rhs;
+    rhs << ball.mass * (s.state.v[p] - s.pred.v[p] + h * m.gravity) + h * F,
+        ball.inertia * (s.state.w[p] - s.pred.w[p]) + h * T;
+    const Eigen::Matrix<double, 6, 1> x = A.fullPivLu().solve(rhs);
+    const Vec3 f_d = (rhs.head<3>() - ball.mass * x.head<3>()) / h;
+    const Vec3 t_d = (rhs.tail<3>() - ball.inertia * x.tail<3>()) / h;
+    const double fs = F.norm() + f_d.norm(), ts = T.norm() + t_d.norm();
+    EXPECT_GT(f_d.norm(), 1e-3 * F.norm()) << p;  // the correction matters here
+    EXPECT_LT((r.particles.f_close[p] - (F - f_d)).norm(), 1e-12 * fs) << p;
+    EXPECT_LT((r.particles.f_open[p] - (F - f_d)).norm(), 1e-12 * fs) << p;
+    EXPECT_LT((r.particles.t_close[p] - (T - t_d)).norm(), 1e-12 * ts) << p;
+    EXPECT_LT((r.particles.t_open[p] - (T - t_d)).norm(), 1e-12 * ts) << p;
+  }
+  EXPECT_EQ(touching, 3 * kBulk);
+}
+
+TEST(Sums, SphereResultDoesNotDependOnItsLaneOrBatch) {
+  // The same spheres numbered backwards: each takes another lane among other partners, and its
+  // sums come out the same bit for bit.
+  const Model m = scene();
+  Scene a = make(m, false), b = make(m, true);
+  const Sums ra = evaluate(m, a), rb = evaluate(m, b);
+  for (int p = 0; p < kBulk; ++p) {
+    const int q = kBulk - 1 - p;
+    ASSERT_EQ(a.state.x[p], b.state.x[q]);
+    EXPECT_EQ(std::memcmp(&ra.particles.f_close[p], &rb.particles.f_close[q], sizeof(Vec3)), 0) << p;
+    EXPECT_EQ(std::memcmp(&ra.particles.f_open[p], &rb.particles.f_open[q], sizeof(Vec3)), 0) << p;
+    EXPECT_EQ(std::memcmp(&ra.particles.t_close[p], &rb.particles.t_close[q], sizeof(Vec3)), 0) << p;
+    EXPECT_EQ(std::memcmp(&ra.particles.t_open[p], &rb.particles.t_open[q], sizeof(Vec3)), 0) << p;
+  }
+}
