@@ -31,15 +31,17 @@ struct Body {
   double radius;   // bounding radius (the radius, for spheres)
 };
 
-// Sphere-sphere: closed form.
-inline ContactGeometry sphere_sphere(const Body& a, const Body& b) {
+// Sphere-sphere: closed form, from the centre of A, the separation d = x_B - x_A and |d|.
+inline ContactGeometry sphere_sphere(const Vec3& xa, double ra, double rb, const Vec3& d, double dist) {
   ContactGeometry g;
-  const Vec3 d = b.x - a.x;
-  const double dist = d.norm();
-  g.delta = a.radius + b.radius - dist;
+  g.delta = ra + rb - dist;
   g.n = dist > 0.0 ? Vec3(d / dist) : Vec3::UnitZ();
-  g.point = a.x + (a.radius - 0.5 * g.delta) * g.n;
+  g.point = xa + (ra - 0.5 * g.delta) * g.n;
   return g;
+}
+inline ContactGeometry sphere_sphere(const Body& a, const Body& b) {
+  const Vec3 d = b.x - a.x;
+  return sphere_sphere(a.x, a.radius, b.radius, d, d.norm());
 }
 
 // Relative motion of A with respect to B at the contact point.

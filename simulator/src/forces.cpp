@@ -37,20 +37,21 @@ namespace {
 constexpr std::size_t kPairChunk = 128, kParticleChunk = 64;
 
 // The geometry of pair k of a given type, or false if the broad phase finds it apart (only asked
-// for pairs not in contact at the previous step). `d` is x_j - x_i (nearest image).
+// for pairs not in contact at the previous step). `d` is x_j - x_i (nearest image), d2 = |d|^2;
+// sphere pairs: dist = |d|.
 template <PairType T>
 bool pair_geometry_at(const State& state, double model_dt, const SolverSettings& solver, Pair& pr,
-                      const Species& si, const Species& sj, const Vec3& d, ContactGeometry& g,
-                      KernelCounters& kc) {
+                      const Species& si, const Species& sj, const Vec3& d, double d2, double dist,
+                      ContactGeometry& g, KernelCounters& kc) {
   const int i = pr.i, j = pr.j;
   if constexpr (T == PairType::SphereSphere) {
     const double reach = si.radius + sj.radius;
-    if (!pr.in_contact && d.squaredNorm() >= reach * reach) return false;
-    g = sphere_sphere(Body{state.x[i], si.radius}, Body{state.x[i] + d, sj.radius});
+    if (!pr.in_contact && d2 >= reach * reach) return false;
+    g = sphere_sphere(state.x[i], si.radius, sj.radius, d, dist);
     return true;
   } else {
     const double reach = si.radius + sj.radius;  // bounding spheres first
-    if (!pr.in_contact && d.squaredNorm() >= reach * reach) {
+    if (!pr.in_contact && d2 >= reach * reach) {
       pr.gap = 0.0;  // no longer tracked: evaluate when the bounding spheres meet again
       return false;
     }
@@ -170,18 +171,33 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
     long my_pair = -1;
     KernelCounters kc;
     std::size_t chunk = 0;
+    std::array<Vec3, kPairChunk> sep;  // the chunk's separations x_j - x_i, their squares and lengths
+    std::array<double, kPairChunk> sep2, dist;
     while (queue.next(t, chunk)) {
       double elastic_energy = 0.0, wall_power = 0.0;
-      for (std::size_t m = queue.begin(chunk); m < queue.end(chunk); ++m) {
+      // The separations first, in a loop of their own whose iterations overlap (the positions'
+      // loads, the square roots): in the pair loop each pair's geometry waited on them in turn.
+      const std::size_t m0 = queue.begin(chunk), m1 = queue.end(chunk);
+      for (std::size_t m = m0; m < m1; ++m) {
+        const Pair& pr = state.pairs[indices ? static_cast<std::size_t>((*indices)[m]) : m];
+        sep[m - m0] = min_image(model.domain, state.x[pr.i], state.x[pr.j]);
+      }
+      for (std::size_t l = 0; l < m1 - m0; ++l) sep2[l] = sep[l].squaredNorm();
+      if constexpr (T == PairType::SphereSphere) {
+#pragma omp simd
+        for (std::size_t l = 0; l < m1 - m0; ++l) dist[l] = std::sqrt(sep2[l]);
+      }
+      for (std::size_t m = m0; m < m1; ++m) {
         const std::size_t k = indices ? static_cast<std::size_t>((*indices)[m]) : m;
         Pair& pr = state.pairs[k];
         const int i = pr.i, j = pr.j;
         const Species& si = model.species[state.species[i]];
         const Species& sj = model.species[state.species[j]];
-        const Vec3 d = min_image(model.domain, state.x[i], state.x[j]);
+        const Vec3& d = sep[m - m0];
         out.state[k] = kApart;
         ContactGeometry g;
-        if (!pair_geometry_at<T>(state, dt, model.solver, pr, si, sj, d, g, kc)) continue;  // neither now nor before
+        if (!pair_geometry_at<T>(state, dt, model.solver, pr, si, sj, d, sep2[m - m0], dist[m - m0], g, kc))
+          continue;  // neither now nor before
 
         const Vec3 bi = g.point - state.x[i], bj = g.point - (state.x[i] + d);  // branches from the centres
         const ContactLaw& law = model.law(state.species[i], state.species[j]);
