@@ -1,7 +1,7 @@
 #include "forces.hpp"
 
-#include "neighbor.hpp"
 #include "chunk_queue.hpp"
+#include "neighbor.hpp"
 #include "rigid_body.hpp"
 
 #include <omp.h>
@@ -172,7 +172,7 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
     KernelCounters kc;
     std::size_t chunk = 0;
     std::array<Vec3, kPairChunk> sep;  // the chunk's separations x_j - x_i, their squares and lengths
-    std::array<double, kPairChunk> sep2, dist;
+    std::array<double, kPairChunk> sep2, dist{};  // (dist: sphere pairs only)
     while (queue.next(t, chunk)) {
       double elastic_energy = 0.0, wall_power = 0.0;
       // The separations first, in a loop of their own whose iterations overlap (the positions'
