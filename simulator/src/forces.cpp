@@ -484,7 +484,8 @@ struct SphereBatch {
       const double k11 = u2 * t0 - u0 * t2, k21 = u0 * t1 - u1 * t0;
       xmul(u1, -u0, 0.0, t0, t1, t2);
       const double k22 = u0 * t1 - u1 * t0;
-      // S^-1 of the Schur complement, likewise
+      // S^-1 of the Schur complement, likewise (written out twice: through a helper writing to an
+      // array the loop was no longer vectorised, and the forces stage took 0.19 ms/step, not 0.14)
       const double sa = dw - h * bb[0][l] + k00, sb = -h * bb[1][l] + k10, sd = dw - h * bb[2][l] + k11,
                    sc = -h * bb[3][l] + k20, se = -h * bb[4][l] + k21, sf = dw - h * bb[5][l] + k22;
       const double qa = sd * sf - se * se, qb = sc * se - sb * sf, qc = sb * se - sc * sd;
