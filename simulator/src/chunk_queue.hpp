@@ -1,9 +1,9 @@
 // Work sharing with stealing for the loops whose threads run unevenly: the contact passes and the
 // per-particle sums.
 //
-// Indices [0, n) are cut into chunks and the chunks into one contiguous range per thread, as
-// OpenMP's static schedule would cut them, so that each thread works on the particles whose data
-// it wrote (reorder.hpp). A thread that has finished its own range takes chunks from the end of
+// Indices [0, n) are cut into chunks and the chunks into one contiguous range per thread, evenly
+// by count: within a chunk of where OpenMP's static schedule cuts the other particle loops, so that
+// each thread works mostly on the particles whose data it wrote (reorder.hpp). A thread that has finished its own range takes chunks from the end of
 // another's. On the 2-core machines of docs/performance.md one core often runs 30-60 % slower than
 // the other for seconds at a time (the host's other load); a static split then waits for it at
 // every loop's end. Which thread runs a chunk varies from run to run, so a caller keeps its
