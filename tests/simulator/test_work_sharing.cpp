@@ -20,22 +20,27 @@ using namespace tumbler::testing;
 
 namespace {
 
-// Runs a queue over n indices with `threads` threads, thread 0 starting `delay` late; returns the
-// thread that ran each chunk, and counts per index in `hits`.
-std::vector<int> run_queue(std::size_t n, std::size_t chunk, int threads, std::chrono::milliseconds delay,
+// Runs a queue over n indices with `threads` threads; thread 0 starts only once all but `left`
+// chunks are done (or after 20 s). Returns the thread that ran each chunk, and counts per index
+// in `hits`.
+std::vector<int> run_queue(std::size_t n, std::size_t chunk, int threads, std::size_t left,
                            std::vector<std::atomic<int>>& hits) {
   ChunkQueue q(n, chunk, threads);
   std::vector<int> ran(q.chunks(), -1);
-  std::vector<std::vector<std::size_t>> order(static_cast<std::size_t>(threads));
+  std::atomic<std::size_t> done{0};
 #pragma omp parallel num_threads(threads)
   {
     const int t = omp_get_thread_num();
-    if (t == 0) std::this_thread::sleep_for(delay);
+    if (t == 0) {
+      const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+      while (done.load() + left < q.chunks() && std::chrono::steady_clock::now() < give_up)
+        std::this_thread::sleep_for(std::chrono::microseconds(100));
+    }
     std::size_t c = 0;
     while (q.next(t, c)) {
       ran[c] = t;
       for (std::size_t i = q.begin(c); i < q.end(c); ++i) hits[i].fetch_add(1);
-      std::this_thread::sleep_for(std::chrono::microseconds(20));  // some work per chunk
+      done.fetch_add(1);
     }
   }
   return ran;
@@ -46,23 +51,35 @@ std::vector<int> run_queue(std::size_t n, std::size_t chunk, int threads, std::c
 TEST(ChunkQueue, EveryIndexOnceAndTheLateThreadsWorkTaken) {
   const std::size_t n = 10007, chunk = 13;  // a last chunk of 10007 - 769 * 13 = 10
   for (int threads : {1, 2, 3, 4}) {
+    // Thread 0's own range is chunks [0, 770 / threads); when it starts, at most a quarter of that
+    // is left anywhere, so the others have run at least the rest of its range.
+    const std::size_t own_end = 770 / static_cast<std::size_t>(threads);
     std::vector<std::atomic<int>> hits(n);
-    const std::vector<int> ran = run_queue(n, chunk, threads, std::chrono::milliseconds(threads > 1 ? 300 : 0), hits);
+    const std::vector<int> ran = run_queue(n, chunk, threads, threads > 1 ? own_end / 4 : 770, hits);
     for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(hits[i].load(), 1) << "index " << i << ", " << threads << " threads";
-    const std::size_t chunks = ran.size();
-    ASSERT_EQ(chunks, 770u);
+    ASSERT_EQ(ran.size(), 770u);
     if (threads == 1) continue;
-    // Thread 0's own range is chunks [0, chunks / threads); starting 300 ms late (the others
-    // take well under 0.1 ms per chunk), it finds most of its range taken by the others.
-    const std::size_t own_end = chunks / static_cast<std::size_t>(threads);
     std::size_t stolen = 0;
     for (std::size_t c = 0; c < own_end; ++c) stolen += ran[c] != 0;
-    EXPECT_GT(stolen, own_end / 2) << threads << " threads";
-    // Stolen from the back: the chunks thread 0 ran itself are the first of its range.
-    std::size_t c = 0;
-    while (c < own_end && ran[c] == 0) ++c;
-    for (; c < own_end; ++c) EXPECT_NE(ran[c], 0) << "chunk " << c << ", " << threads << " threads";
+    EXPECT_GE(stolen, own_end - own_end / 4) << threads << " threads";
   }
+}
+
+TEST(ChunkQueue, OwnersTakeFromTheFrontThievesFromTheBack) {
+  // 10 chunks, thread 0's 0-4 and thread 1's 5-9, taken one call at a time: thread 1 runs its own
+  // in order, then the back of thread 0's, while thread 0 takes its own from the front.
+  ChunkQueue q(100, 10, 2);
+  std::vector<std::size_t> got;
+  std::size_t c = 0;
+  for (int t : {1, 1, 1, 1, 1, 1, 0, 1, 0, 0}) {
+    ASSERT_TRUE(q.next(t, c));
+    got.push_back(c);
+  }
+  EXPECT_EQ(got, (std::vector<std::size_t>{5, 6, 7, 8, 9, 4, 0, 3, 1, 2}));
+  EXPECT_FALSE(q.next(0, c));
+  EXPECT_FALSE(q.next(1, c));
+  EXPECT_EQ(q.begin(4), 40u);
+  EXPECT_EQ(q.end(9), 100u);
 }
 
 TEST(ChunkQueue, EmptyAndSmallerThanOneChunk) {
