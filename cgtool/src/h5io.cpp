@@ -222,7 +222,8 @@ Reader::Series Reader::series(const std::string& dataset) const {
   Series s;
   s.file_ = path_;
   s.name_ = dataset;
-  // A chunk cache of 16 MiB: a contact-row chunk of 16384 rows x 3 doubles is 384 KiB.
+  // A chunk cache of 16 MiB: a contact-row chunk of 131072 rows x 3 doubles is 3 MiB, a chunk of
+  // per-particle values about 2 MiB (files before 2026-12-14: 384 KiB and one frame).
   PlistH dapl(H5Pcreate(H5P_DATASET_ACCESS));
   H5Pset_chunk_cache(dapl.get(), 521, 16u << 20, 1.0);
   s.d_ = DsetH(H5Dopen2(f_.get(), dataset.c_str(), dapl.get()));

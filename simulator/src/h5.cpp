@@ -465,7 +465,7 @@ Series Group::series(const std::string& name, ChunkCache cache) const {
 namespace {
 // File access: default (earliest) format bounds, so the superblock carries no "open for write"
 // flag. For Access::Append the metadata cache never evicts, so metadata is written only by
-// H5Fflush / H5Fclose.
+// H5Fflush / H5Fclose, and allocations are page-aligned.
 Plist file_access(Access access) {
   Plist fapl(H5Pcreate(H5P_FILE_ACCESS));
   // Readers take no file lock, so a trajectory can be read while its run still writes it (the
@@ -473,6 +473,10 @@ Plist file_access(Access access) {
   if (access == Access::Read && H5Pset_file_locking(fapl.get(), false, true) < 0)
     throw Error("HDF5: cannot turn off file locking: " + error_stack_text());
   if (access == Access::Append) {
+    // Every object at the start of a 4096-byte page: one no bigger than a page is then written by
+    // a write a kill cannot tear (the kernel checks for it between pages).
+    if (H5Pset_alignment(fapl.get(), 1, 4096) < 0)
+      throw Error("HDF5: cannot set the allocation alignment: " + error_stack_text());
     H5AC_cache_config_t c;
     c.version = H5AC__CURR_CACHE_CONFIG_VERSION;
     H5Pget_mdc_config(fapl.get(), &c);

@@ -16,7 +16,9 @@
 //   keeps all metadata in memory until flush() (metadata-cache evictions off), and a Series
 //   opened for writing has no chunk cache, so its chunks reach the file, and the chunk index,
 //   inside append(). Between two flushes the file on disk then only changes by raw data written
-//   to space it does not yet reference, or by unfiltered chunks updated in place. A compressed
+//   to space it does not yet reference, or by unfiltered chunks updated in place. Its allocations
+//   are aligned to 4096-byte pages, so an object no bigger than a page is written within one
+//   page, which a kill cannot tear. A compressed
 //   Series must only ever have whole chunks written once (HDF5 frees and reallocates a rewritten
 //   compressed chunk, possibly over data the on-disk index still points to); the caller chooses
 //   compression accordingly. `Series::stored()` lets a reader check that the chunks holding some
@@ -283,7 +285,7 @@ class Group : public Object {
 enum class Access {
   Read,       // read only
   ReadWrite,  // read-write, default caching
-  Append,     // read-write, metadata reaches the disk only in flush() (see top of file)
+  Append,     // read-write, metadata reaches the disk only in flush(), allocations page-aligned (see top of file)
 };
 
 class File : public Object {

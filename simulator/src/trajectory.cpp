@@ -14,29 +14,37 @@
 //     there is no frame counter (an attribute would rewrite metadata in place).
 //  2. The file is opened with metadata-cache evictions off (h5::Access::Append), so metadata
 //     reaches the disk only inside H5Fflush (the superblock, with the file's end, last). There is
-//     no chunk cache: every chunk is written, and entered in the chunk index, inside H5Dwrite. So
+//     no chunk cache: every chunk is written, and entered in the chunk index, inside H5Dwrite, and
+//     a flush writes the raw data it still holds (the sieve buffer) before any metadata. So
 //     between two flushes the disk only gains raw data beyond the end it records, or unfiltered
-//     chunks updated in place (old bytes unchanged). (The metadata cache only grows, so every
-//     kCycleFrames frames the writer closes and reopens the file right after a flush.)
-//  3. Nothing referenced on disk is freed and reused during a run: compressed per-particle
-//     values use one chunk per frame [1, n_bulk, 3], written whole exactly once; the series that
-//     grow within a chunk (step, time, offsets, wall angle, contact rows) are unfiltered, so
-//     their chunks keep size and address. (HDF5 frees a rewritten compressed chunk and may
-//     reallocate it over bytes the on-disk index still points to: the contact rows stay
-//     uncompressed for that reason.)
+//     chunks updated in place (old bytes unchanged), and a frame whose chunks are all indexed on
+//     disk has all its values there. (The metadata cache only grows, so every kCycleFrames
+//     frames the writer closes and reopens the file right after a flush.)
+//  3. Nothing referenced on disk is freed and reused during a run: nothing is compressed, so every
+//     chunk keeps its size and address while it fills, a frame at a time (about kValueChunkBytes
+//     of per-particle values, 1024 frames of the 1-D series, kRowChunk contact rows). (HDF5 frees
+//     a rewritten compressed chunk and may reallocate it over bytes the on-disk index still
+//     points to.)
 //  4. A kill during the metadata writes of a flush can leave the newest frame half indexed
 //     (extents grown, chunk not in the index, or in the index but beyond the recorded end).
 //     Readers check, from the last frame down, that a chunk lookup finds every chunk holding the
 //     frame's records and that one element of each can be read, and count only frames that pass.
-//  5. What is left: the chunk index of this format is a v1 B-tree, and appending to it splits
+//  5. No metadata write is torn. The kernel copies a write page by page and a kill stops it
+//     between two pages, so a B-tree node written across pages could be left with a new header
+//     and old entries, which breaks lookups of frames finished long before. Every allocation is
+//     aligned to a 4096-byte page (h5::Access::Append) and every chunk-index node fits in one
+//     (kIstoreK); object headers and the superblock are smaller. The kill-point test in
+//     tests/simulator/test_trajectory.cpp replays a frame's writes, stopping after each and at
+//     each page boundary inside each.
+//  6. What is left: the chunk index of this format is a v1 B-tree, and appending to it splits
 //     nodes now and then; a split moves existing entries (a leaf split the last one, as the
 //     transfer list sets the right split ratio to 1; a root split the whole root, at 2 * kIstoreK
 //     + 1 and (2 * kIstoreK)^2 + 1 chunks) and the flush writes nodes in address order, the old
 //     node before the new one. A kill inside such a flush loses the last finished frame (leaf
 //     split) or, for a root split, every frame before it (readers check frame 0 as well and then
-//     report none). Splits are made rare (kIstoreK; 16384 contact rows per chunk). Only SWMR
-//     (latest format, with the open-for-write flag readers must open around) removes this; see
-//     docs/trajectory-format.md.
+//     report none). Big chunks make splits rare (the first root split after about 2700 frames at
+//     2000 particles and 4000 contacts a frame). Only SWMR (latest format, with the
+//     open-for-write flag readers must open around) removes this; see docs/trajectory-format.md.
 // reopen() cuts every per-frame dataset to the checkpoint's frame count (contact rows to
 // offset[frames]) and flushes before anything new is written, so freed space is unreferenced.
 // It does so in place only when the last flush completed; a half-flushed file is rebuilt from its
@@ -61,12 +69,18 @@ constexpr const char* kSoftwareVersion = "0.1.0";
 #endif
 
 constexpr hsize_t kFrameChunk = 1024;  // frames per chunk of the 1-D per-frame series
-constexpr hsize_t kRowChunk = 16384;   // contact rows per chunk
+constexpr hsize_t kRowChunk = 131072;  // contact rows per chunk
+constexpr hsize_t kValueChunkBytes = 2u << 20;  // about this many bytes per chunk of a per-particle value
 // The writer's metadata cache never evicts (point 2 at the top), so it grows by a few KB a frame;
 // every kCycleFrames frames, right after a flush (when all of it is clean), the file is closed
 // and reopened, which drops it.
 constexpr std::int64_t kCycleFrames = 1000;
-constexpr unsigned kIstoreK = 128;  // chunk-index B-tree nodes hold 2 * kIstoreK entries (default 32)
+// Chunk-index B-tree nodes hold 2 * kIstoreK entries (default 32). A node of a rank-r dataset
+// takes 24 + (2K + 1)(8 + 8(r + 1)) + 2K * 8 bytes: with K = 42 at most 4096 for r <= 3, so each
+// node, aligned to a page, is written within one page, which a kill cannot tear (point 5 at the top).
+constexpr unsigned kIstoreK = 42;
+constexpr std::size_t btree_node_bytes(unsigned k, unsigned rank) { return 24 + (2 * k + 1) * (8 + 8 * (rank + 1)) + 2 * k * 8; }
+static_assert(btree_node_bytes(kIstoreK, 3) <= 4096 && btree_node_bytes(kIstoreK + 1, 3) > 4096);
 
 using h5::TypeOf;
 static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 arrays are written as [n, 3] doubles");
@@ -101,15 +115,22 @@ struct Layout {
   std::vector<h5::Series*> rows() { return {&contacts.i, &contacts.j, &contacts.point, &contacts.force}; }
 };
 
+// Frames per chunk of a value with records of shape `record`: about kValueChunkBytes a chunk, so
+// that a run's chunk index stays small (its splits are what a kill can cost, point 6).
+hsize_t value_chunk_frames(hid_t type, const std::vector<hsize_t>& record) {
+  hsize_t bytes = H5Tget_size(type);
+  for (hsize_t r : record) bytes *= r;
+  return std::clamp<hsize_t>(kValueChunkBytes / std::max<hsize_t>(bytes, 1), 1, kFrameChunk);
+}
+
 TimeSeries create_element(h5::Group& parent, const std::string& name, hid_t value_type,
                           const std::vector<hsize_t>& record) {
   h5::Group g = parent.create_group(name);
-  const bool per_particle = !record.empty();
   return {g.create_series("step", {TypeOf<std::int64_t>::file(), {}, kFrameChunk, false}),
           g.create_series("time", {TypeOf<double>::file(), {}, kFrameChunk, false}),
           // Uncompressed: shuffle + deflate saves 3.5 % on DEM data (random mantissas) and makes a
           // frame of 2000 particles + 4000 contacts 10x slower to write (4.4 vs 0.43 ms).
-          g.create_series("value", {value_type, record, per_particle ? 1 : kFrameChunk, false})};
+          g.create_series("value", {value_type, record, value_chunk_frames(value_type, record), false})};
 }
 
 TimeSeries open_element(const h5::Group& root, const std::string& path, h5::ChunkCache cache) {
@@ -279,7 +300,7 @@ std::int64_t complete_frames(Layout& l) {
   for (h5::Series* s : l.per_frame()) n = std::min(n, s->size());
   while (n > 0 && !frame_stored(l, n - 1)) --n;
   // A half-written root split of a chunk index leaves the newest frames readable and the oldest
-  // not (point 5 at the top): then nothing counts.
+  // not (point 6 at the top): then nothing counts.
   if (n > 0 && !frame_stored(l, 0)) n = 0;
   return static_cast<std::int64_t>(n);
 }
@@ -366,7 +387,7 @@ std::unique_ptr<TrajectoryWriter> TrajectoryWriter::create(const std::string& pa
   }();
   file.flush();
   auto impl = std::make_unique<Impl>(Impl{std::move(file), std::move(layout), state.n_bulk, n - state.n_bulk,
-                                          model.output.contacts, 0, 0, false, {}});
+                                          model.output.contacts, 0, 0, false, {}, {}});
   return std::unique_ptr<TrajectoryWriter>(new TrajectoryWriter(std::move(impl)));
 }
 
@@ -475,7 +496,7 @@ std::unique_ptr<TrajectoryWriter> TrajectoryWriter::reopen(const std::string& pa
   truncate(layout, static_cast<hsize_t>(frames), static_cast<hsize_t>(in.rows));  // after a rebuild: no-op
   file.flush();
   auto impl = std::make_unique<Impl>(Impl{std::move(file), std::move(layout), in.n_bulk, in.n_fixed,
-                                          model.output.contacts, frames, in.rows, false, {}});
+                                          model.output.contacts, frames, in.rows, false, {}, {}});
   return std::unique_ptr<TrajectoryWriter>(new TrajectoryWriter(std::move(impl)));
 }
 

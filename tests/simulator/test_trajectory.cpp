@@ -12,12 +12,15 @@
 
 #include "temp_dir.hpp"
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <poll.h>
 #include <sys/mman.h>
+#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -27,6 +30,41 @@
 #include <fstream>
 #include <random>
 #include <thread>
+#include <vector>
+
+// ---- Write recorder ------------------------------------------------------------------------------
+// HDF5's default file driver (sec2) changes a file only through pwrite and ftruncate. This test
+// binary defines both, so the library's calls land here (an executable's symbols come first in
+// the dynamic lookup): they make the system call themselves and, while the recorder is armed, keep
+// a copy of each change. The kill-point test checks that its record is complete.
+namespace {
+struct FileOp {
+  bool truncate = false;
+  off_t offset = 0;  // the write's offset, or the truncated length
+  std::vector<char> bytes;
+};
+struct Recorder {
+  bool armed = false;
+  std::vector<FileOp> ops;
+};
+Recorder& recorder() {
+  static Recorder r;
+  return r;
+}
+}  // namespace
+
+extern "C" ssize_t pwrite(int fd, const void* buf, size_t n, off_t offset) {
+  Recorder& r = recorder();
+  if (r.armed) r.ops.push_back({false, offset, std::vector<char>(static_cast<const char*>(buf), static_cast<const char*>(buf) + n)});
+  return syscall(SYS_pwrite64, fd, buf, n, offset);
+}
+extern "C" ssize_t pwrite64(int fd, const void* buf, size_t n, off_t offset) { return pwrite(fd, buf, n, offset); }
+extern "C" int ftruncate(int fd, off_t length) {
+  Recorder& r = recorder();
+  if (r.armed) r.ops.push_back({true, length, {}});
+  return static_cast<int>(syscall(SYS_ftruncate, fd, length));
+}
+extern "C" int ftruncate64(int fd, off_t length) { return ftruncate(fd, length); }
 
 namespace tumbler {
 namespace {
@@ -137,6 +175,12 @@ std::vector<Vec3> read_rows3(const h5::Group& root, const std::string& path, hsi
   std::vector<Vec3> out(count * (root.dataset(path).dims().size() == 3 ? root.dataset(path).dims()[1] : 1));
   if (!out.empty()) root.dataset(path).read_rows(first, count, out[0].data());
   return out;
+}
+
+// Records per chunk of a dataset of a closed file.
+int chunk_records(const std::string& path, const std::string& dataset) {
+  h5::File file = h5::File::open(path, h5::Access::Read);
+  return static_cast<int>(file.root().series(dataset).chunk_records());
 }
 
 constexpr int kBulk = 5, kFixed = 3;
@@ -370,12 +414,17 @@ TEST(Trajectory, CompleteFramesAreTheMinimumOverPerFrameDatasets) {
 }
 
 // What a kill during the metadata part of H5Fflush can leave: every extent grown, but the newest
-// frame's chunk of particle values not in the chunk index (it reads as the fill value, silently).
-// Such a frame must not count.
+// frame's chunks not in the chunk index (it reads as the fill value, silently). Such a frame must
+// not count. (A frame inside chunks already indexed is safe: its values were written before the
+// flush began.)
 TEST(Trajectory, FrameWhoseChunksAreNotIndexedIsIncomplete) {
   TempDir dir;
   const std::string path = dir / "t.h5";
-  write_frames(path, make_model(), {2, 3, 1});
+  const Model m = make_model();
+  TrajectoryWriter::create(path, m, make_state(kBulk, kFixed));  // closed at once, to read its chunking
+  // n frames fill the first chunk of the particle values: frame n needs a new one.
+  const int n = chunk_records(path, "particles/bulk/position/value");
+  write_frames(path, m, std::vector<int>(static_cast<std::size_t>(n), 1));
   {
     h5::File f = h5::File::open(path, h5::Access::ReadWrite);
     h5::Group root = f.root();
@@ -385,9 +434,9 @@ TEST(Trajectory, FrameWhoseChunksAreNotIndexedIsIncomplete) {
       else s.resize(s.size() + 1);  // extent only: no data, so per-frame chunks stay unallocated
     }
   }
-  EXPECT_EQ(read_trajectory_info(path).frames, 3);
+  EXPECT_EQ(read_trajectory_info(path).frames, n);
   h5::File f = h5::File::open(path, h5::Access::Read);
-  EXPECT_EQ(f.root().dataset("particles/bulk/position/value").dims().at(0), 4u);
+  EXPECT_EQ(f.root().dataset("particles/bulk/position/value").dims().at(0), static_cast<hsize_t>(n + 1));
 }
 
 TEST(Trajectory, ReopenTruncatesAndAppends) {
@@ -462,51 +511,56 @@ TEST(Trajectory, ReadsAndResumesAFileKilledInsideAFlush) {
   TempDir dir;
   const std::string path = dir / "t.h5";
   const Model m = make_model();
-  const int nb = 300;  // chunks bigger than HDF5's small-data block, so each is placed at the end
+  const int nb = 300;
   State s = make_state(nb, kFixed);
-  std::uint64_t end_after_10 = 0;
+  TrajectoryWriter::create(path, m, s);  // closed at once, to read its chunking
+  // Frame n is the first of the orientations' second chunk, which is placed at the end.
+  const int n = chunk_records(path, "particles/bulk/orientation/value");
+  ASSERT_GT(n, 1);
+  std::uint64_t end_before_n = 0;
   {
-    auto w = TrajectoryWriter::create(path, m, s);
-    for (int f = 0; f < 12; ++f) {
-      if (f == 10) {
+    auto w = TrajectoryWriter::reopen(path, m, 0);
+    for (int f = 0; f < n + 2; ++f) {
+      if (f == n) {
         std::vector<char> sb = read_superblock(path);
-        end_after_10 = recorded_end(sb);
-        ASSERT_EQ(end_after_10, fs::file_size(path));  // sanity: the field is the end
+        end_before_n = recorded_end(sb);
+        ASSERT_EQ(end_before_n, fs::file_size(path));  // sanity: the field is the end
       }
       fill_state(s, f);
       w->write_frame(m, s, make_contacts(f, 3, nb, nb + kFixed));
     }
   }
   std::vector<char> sb = read_superblock(path);
-  ASSERT_GT(recorded_end(sb), end_after_10);
-  set_recorded_end(sb, end_after_10);
+  ASSERT_GT(recorded_end(sb), end_before_n);
+  set_recorded_end(sb, end_before_n);
   std::fstream(path, std::ios::binary | std::ios::in | std::ios::out).write(sb.data(), 64);
 
-  EXPECT_EQ(read_trajectory_info(path).frames, 10);
-  for (int f = 0; f < 10; ++f) expect_same(read_frame_positions(path, f).at(nb - 1), vec(0, f, nb - 1));
+  EXPECT_EQ(read_trajectory_info(path).frames, n);
+  for (int f = 0; f < n; ++f) expect_same(read_frame_positions(path, f).at(nb - 1), vec(0, f, nb - 1));
 
   {
-    auto w = TrajectoryWriter::reopen(path, m, 9);
-    EXPECT_EQ(w->frames(), 9);
-    for (int f = 9; f < 11; ++f) {
+    auto w = TrajectoryWriter::reopen(path, m, n - 1);
+    EXPECT_EQ(w->frames(), n - 1);
+    for (int f = n - 1; f < n + 1; ++f) {
       fill_state(s, f, /*tag=*/1);
       w->write_frame(m, s, make_contacts(f, 2, nb, nb + kFixed, 1));
     }
   }
   EXPECT_FALSE(fs::exists(path + ".rebuild"));
-  EXPECT_EQ(read_trajectory_info(path).frames, 11);
-  for (int f = 0; f < 11; ++f) {
+  EXPECT_EQ(read_trajectory_info(path).frames, n + 1);
+  std::vector<std::int64_t> offsets{0};
+  for (int f = 0; f < n + 1; ++f) {
     SCOPED_TRACE("frame " + std::to_string(f));
-    const int tag = f < 9 ? 0 : 1;
+    const int tag = f < n - 1 ? 0 : 1, count = f < n - 1 ? 3 : 2;
+    offsets.push_back(offsets.back() + count);
     expect_same(read_frame_positions(path, f).at(nb - 1), vec(0, f, nb - 1, tag));
     std::vector<ContactRecord> c = read_frame_contacts(path, f);
-    ASSERT_EQ(c.size(), f < 9 ? 3u : 2u);
-    expect_same(c.back().force, make_contacts(f, f < 9 ? 3 : 2, nb, nb + kFixed, tag).back().force);
+    ASSERT_EQ(c.size(), static_cast<std::size_t>(count));
+    expect_same(c.back().force, make_contacts(f, count, nb, nb + kFixed, tag).back().force);
   }
   h5::File file = h5::File::open(path, h5::Access::Read);
   h5::Group root = file.root();
-  EXPECT_EQ(root.read<std::int64_t>("contacts/offset"),
-            (std::vector<std::int64_t>{0, 3, 6, 9, 12, 15, 18, 21, 24, 27, 29, 31}));
+  EXPECT_EQ(root.read<std::int64_t>("contacts/offset"), offsets);
   EXPECT_EQ(root.read_string("tumbler/scene_text"), m.scene_text);  // copied by the rebuild
   std::vector<Vec3> ref = read_rows3(root, "particles/wall/reference_position", 0, kFixed);
   expect_same(ref.back(), vec(3, 0, nb + kFixed - 1));
@@ -559,6 +613,85 @@ TEST(Trajectory, ErrorsNameTheFile) {
 
 constexpr int kKillBulk = 2000, kKillFixed = 100;
 int kill_contacts(int f) { return f % 5 == 3 ? 0 : 3500 + (f * 377) % 1000; }
+std::vector<ContactRecord> kill_frame_contacts(int f) {
+  return make_contacts(f, kill_contacts(f), kKillBulk, kKillBulk + kKillFixed);
+}
+
+// What the kill writers below write: frame-major positions and all frames' contacts in order,
+// built once and extended as needed.
+struct KillFrames {
+  std::vector<Vec3> x;
+  std::vector<ContactRecord> contacts;
+  std::vector<std::int64_t> offset{0};
+  int frames = 0;
+};
+const KillFrames& kill_frames(int frames) {
+  static KillFrames k;
+  for (; k.frames < frames; ++k.frames) {
+    for (int p = 0; p < kKillBulk; ++p) k.x.push_back(vec(0, k.frames, p));
+    const std::vector<ContactRecord> c = kill_frame_contacts(k.frames);
+    k.contacts.insert(k.contacts.end(), c.begin(), c.end());
+    k.offset.push_back(static_cast<std::int64_t>(k.contacts.size()));
+  }
+  return k;
+}
+bool same(const ContactRecord& a, const ContactRecord& b) {
+  return a.i == b.i && a.j == b.j && a.point == b.point && a.force == b.force;
+}
+
+// Checks a file written by the kill writers below: between `lo` and `hi` complete frames, each
+// holding exactly what was written (all of them read at once, a sample through the public
+// readers). Returns the number of complete frames.
+std::int64_t check_killed_file(const std::string& path, std::int64_t lo, std::int64_t hi) {
+  const TrajectoryInfo info = read_trajectory_info(path);
+  EXPECT_GE(info.frames, lo) << "frames the writer had finished are lost";
+  EXPECT_LE(info.frames, hi);
+  EXPECT_EQ(info.n_bulk, kKillBulk);
+  const auto frames = static_cast<std::size_t>(info.frames);
+  const KillFrames& want = kill_frames(static_cast<int>(frames));
+  h5::File file = h5::File::open(path, h5::Access::Read);
+  h5::Group root = file.root();
+  // Only the complete frames' records: a later one may lie beyond the end the file records.
+  std::vector<std::int64_t> offset(frames + 1), step(frames);
+  root.dataset("contacts/offset").read_rows(0, frames + 1, offset.data());
+  if (frames > 0) root.dataset("contacts/step").read_rows(0, frames, step.data());
+  if (!std::equal(offset.begin(), offset.end(), want.offset.begin())) {
+    ADD_FAILURE() << "contact offsets differ";
+    return info.frames;
+  }
+  for (std::size_t f = 0; f < frames; ++f) EXPECT_EQ(step[f], 1000 + 10 * static_cast<std::int64_t>(f));
+  const std::vector<Vec3> x = read_rows3(root, "particles/bulk/position/value", 0, frames);
+  auto bad_x = std::mismatch(x.begin(), x.end(), want.x.begin());
+  if (bad_x.first != x.end()) {
+    const auto at = bad_x.first - x.begin();
+    ADD_FAILURE() << "frame " << at / kKillBulk << " particle " << at % kKillBulk;
+    return info.frames;
+  }
+  const auto rows = static_cast<std::size_t>(offset[frames]);
+  std::vector<std::int32_t> i(rows), j(rows);
+  if (rows > 0) {
+    root.dataset("contacts/i").read_rows(0, rows, i.data());
+    root.dataset("contacts/j").read_rows(0, rows, j.data());
+  }
+  const std::vector<Vec3> point = read_rows3(root, "contacts/point", 0, rows);
+  const std::vector<Vec3> force = read_rows3(root, "contacts/force", 0, rows);
+  for (std::size_t r = 0; r < rows; ++r)
+    if (!same(ContactRecord{i[r], j[r], point[r], force[r]}, want.contacts[r])) {
+      const auto f = std::upper_bound(offset.begin(), offset.end(), static_cast<std::int64_t>(r)) - offset.begin() - 1;
+      ADD_FAILURE() << "frame " << f << " contact " << static_cast<std::int64_t>(r) - offset[f];
+      return info.frames;
+    }
+  for (std::size_t f : {std::size_t{0}, frames / 2, frames - 1}) {  // the public readers agree
+    if (f >= frames) continue;
+    const std::vector<Vec3> xp = read_frame_positions(path, static_cast<std::int64_t>(f));
+    EXPECT_TRUE(std::equal(xp.begin(), xp.end(), want.x.begin() + static_cast<std::ptrdiff_t>(f * kKillBulk)))
+        << "frame " << f;
+    const std::vector<ContactRecord> c = read_frame_contacts(path, static_cast<std::int64_t>(f));
+    EXPECT_TRUE(std::equal(c.begin(), c.end(), want.contacts.begin() + offset[f], want.contacts.begin() + offset[f + 1], same))
+        << "frame " << f;
+  }
+  return info.frames;
+}
 
 [[noreturn]] void write_until_killed(const std::string& path, int ready_fd, std::atomic<std::int64_t>* committed) {
   try {
@@ -567,7 +700,7 @@ int kill_contacts(int f) { return f % 5 == 3 ? 0 : 3500 + (f * 377) % 1000; }
     auto w = TrajectoryWriter::create(path, m, s);
     for (int f = 0;; ++f) {
       fill_state(s, f);
-      w->write_frame(m, s, make_contacts(f, kill_contacts(f), kKillBulk, kKillBulk + kKillFixed));
+      w->write_frame(m, s, kill_frame_contacts(f));
       committed->store(f + 1);
       if (f == 0 && write(ready_fd, "r", 1) != 1) _exit(4);
     }
@@ -609,50 +742,93 @@ TEST(Trajectory, SurvivesSigkillAtRandomMoments) {
     ASSERT_TRUE(ready) << "the writer did not finish its first frame (exit status " << status << ")";
     ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << "status " << status;
     const std::int64_t done = committed->load();
-
-    const TrajectoryInfo info = read_trajectory_info(path);
     // A frame is lost only if the kill hit the flush of a chunk-index node split (rare, see
     // trajectory.cpp); then exactly the last finished frame goes.
-    EXPECT_GE(info.frames, std::max<std::int64_t>(done - 1, 1)) << "frames the writer had finished are lost";
-    EXPECT_LE(info.frames, done + 1);
-    EXPECT_EQ(info.n_bulk, kKillBulk);
-    // Every complete frame, through one open file; the public readers on a sample.
-    h5::File file = h5::File::open(path, h5::Access::Read);
-    h5::Group root = file.root();
-    const std::vector<std::int64_t> offset = root.read<std::int64_t>("contacts/offset");
-    for (std::int64_t f = 0; f < info.frames; ++f) {
-      const int fi = static_cast<int>(f);
-      std::vector<Vec3> x = read_rows3(root, "particles/bulk/position/value", f, 1);
-      for (int p = 0; p < kKillBulk; ++p)
-        ASSERT_TRUE(x[p] == vec(0, fi, p)) << "frame " << f << " particle " << p;
-      EXPECT_EQ(root.read<std::int64_t>("contacts/step").at(f), 1000 + 10 * f);
-      const std::vector<ContactRecord> want =
-          make_contacts(fi, kill_contacts(fi), kKillBulk, kKillBulk + kKillFixed);
-      ASSERT_EQ(offset.at(f + 1) - offset.at(f), static_cast<std::int64_t>(want.size())) << "frame " << f;
-      std::vector<ContactRecord> c(want.size());
-      if (!want.empty()) {
-        std::vector<std::int32_t> i(c.size()), j(c.size());
-        root.dataset("contacts/i").read_rows(offset[f], c.size(), i.data());
-        root.dataset("contacts/j").read_rows(offset[f], c.size(), j.data());
-        std::vector<Vec3> point = read_rows3(root, "contacts/point", offset[f], c.size());
-        std::vector<Vec3> force = read_rows3(root, "contacts/force", offset[f], c.size());
-        for (std::size_t k = 0; k < c.size(); ++k) c[k] = ContactRecord{i[k], j[k], point[k], force[k]};
-      }
-      if (f == 0 || f == info.frames / 2 || f == info.frames - 1) {  // the public readers agree
-        std::vector<Vec3> xp = read_frame_positions(path, f);
-        ASSERT_TRUE(std::equal(xp.begin(), xp.end(), x.begin())) << "frame " << f;
-        c = read_frame_contacts(path, f);
-        ASSERT_EQ(c.size(), want.size()) << "frame " << f;
-      }
-      for (std::size_t k = 0; k < c.size(); ++k)
-        ASSERT_TRUE(c[k].i == want[k].i && c[k].j == want[k].j && c[k].point == want[k].point &&
-                    c[k].force == want[k].force)
-            << "frame " << f << " contact " << k;
-    }
+    const std::int64_t frames = check_killed_file(path, std::max<std::int64_t>(done - 1, 1), done + 1);
     std::printf("[ kill %d ] after %3d ms: %lld frames finished, %lld complete in the file\n", rep, delay,
-                static_cast<long long>(done), static_cast<long long>(info.frames));
+                static_cast<long long>(done), static_cast<long long>(frames));
   }
   munmap(committed, sizeof(std::atomic<std::int64_t>));
+}
+
+// Each frame below is written with the recorder on; then, on a copy of the file as it was before
+// the frame, its writes are replayed one by one. After every write, and inside every write at
+// each page boundary (where a kill interrupts a long write: the kernel copies a write page by
+// page and checks for a fatal signal before each), the copy must hold every frame finished
+// before and no wrong value. The frames probed start new chunks in every dataset kind (found
+// from the file's own chunking), or have no contacts.
+TEST(Trajectory, NoKillPointInsideAFrameLosesAFinishedFrame) {
+  TempDir dir;
+  const std::string path = dir / "t.h5", copy = dir / "copy.h5";
+  const Model m = make_model();
+  State s = make_state(kKillBulk, kKillFixed);
+  TrajectoryWriter::create(path, m, s);  // closed at once, to read its chunking
+  // The first frame; a frame without contacts; frame 100, after which a chunk index of one frame
+  // per chunk and nodes bigger than a page would have its newest entries on another page than
+  // its header (the storage of earlier builds, whose torn node writes this test catches).
+  std::vector<int> probe{0, 3, 100};
+  for (const char* v : {"particles/bulk/position/value", "particles/bulk/orientation/value"})
+    probe.push_back(chunk_records(path, v));  // starts its second chunk
+  const int rows = chunk_records(path, "contacts/i");
+  int row = 0, f_cross = 0;
+  for (; (row + kill_contacts(f_cross)) / rows == 0; ++f_cross) row += kill_contacts(f_cross);
+  probe.push_back(f_cross);  // its contact rows cross into the second chunk
+  std::sort(probe.begin(), probe.end());
+  ASSERT_LE(probe.back(), 200);
+  auto w = TrajectoryWriter::reopen(path, m, 0);
+  Recorder& rec = recorder();
+  for (int f = 0; f <= probe.back(); ++f) {
+    fill_state(s, f);
+    const bool probed = std::find(probe.begin(), probe.end(), f) != probe.end();
+    if (!probed) {
+      w->write_frame(m, s, kill_frame_contacts(f));
+      continue;
+    }
+    SCOPED_TRACE("frame " + std::to_string(f));
+    fs::copy_file(path, copy, fs::copy_options::overwrite_existing);
+    rec.ops.clear();
+    rec.armed = true;
+    w->write_frame(m, s, kill_frame_contacts(f));
+    rec.armed = false;
+    ASSERT_FALSE(rec.ops.empty()) << "no write recorded: the library no longer writes through pwrite";
+    const int fd = open(copy.c_str(), O_RDWR);
+    ASSERT_GE(fd, 0);
+    auto write_part = [&](const FileOp& op, std::size_t bytes) {
+      if (op.truncate) return syscall(SYS_ftruncate, fd, op.offset) == 0;
+      return static_cast<std::size_t>(syscall(SYS_pwrite64, fd, op.bytes.data(), bytes, op.offset)) == bytes;
+    };
+    int kill_points = 0;
+    for (const FileOp& op : rec.ops) {
+      const std::int64_t frames = check_killed_file(copy, f, f);
+      ++kill_points;
+      if (::testing::Test::HasFailure()) {
+        ADD_FAILURE() << "killed before a write of " << op.bytes.size() << " bytes at " << op.offset << ": " << frames << " frames";
+        break;
+      }
+      const off_t end = op.offset + static_cast<off_t>(op.bytes.size());
+      for (off_t page = (op.offset / 4096 + 1) * 4096; !op.truncate && page < end; page += 4096) {
+        ASSERT_TRUE(write_part(op, static_cast<std::size_t>(page - op.offset)));
+        check_killed_file(copy, f, f);
+        ++kill_points;
+        if (::testing::Test::HasFailure()) {
+          ADD_FAILURE() << "killed inside a write of " << op.bytes.size() << " bytes at " << op.offset
+                        << ", after its first " << page - op.offset << " bytes";
+          break;
+        }
+      }
+      if (::testing::Test::HasFailure()) break;
+      ASSERT_TRUE(write_part(op, op.bytes.size()));
+    }
+    close(fd);
+    ASSERT_FALSE(::testing::Test::HasFailure());
+    // The record is complete: the replayed copy is the writer's file, byte for byte.
+    std::ifstream a(path, std::ios::binary), b(copy, std::ios::binary);
+    ASSERT_TRUE(std::equal(std::istreambuf_iterator<char>(a), std::istreambuf_iterator<char>(),
+                           std::istreambuf_iterator<char>(b), std::istreambuf_iterator<char>()))
+        << "the replayed writes do not give the writer's file";
+    EXPECT_EQ(check_killed_file(copy, f + 1, f + 1), f + 1);
+    std::printf("[ frame %3d ] %zu writes, %d kill points\n", f, rec.ops.size(), kill_points);
+  }
 }
 
 }  // namespace
