@@ -1,5 +1,5 @@
-// Work sharing with stealing for the loops whose threads run unevenly: the contact passes and the
-// per-particle sums.
+// Work sharing with stealing for the loops whose threads run unevenly: the contact passes, the
+// per-particle sums with the kick, and the drift.
 //
 // Indices [0, n) are cut into chunks and the chunks into one contiguous range per thread, evenly
 // by count: within a chunk of where OpenMP's static schedule cuts the other particle loops, so that
@@ -18,6 +18,9 @@
 #include <vector>
 
 namespace tumbler {
+
+// Particles per chunk of the per-particle loops (the drift, the sums and the kick).
+inline constexpr std::size_t kParticleChunk = 64;
 
 class ChunkQueue {
  public:

@@ -34,7 +34,7 @@ namespace {
 
 // Chunks of the work-sharing queues (chunk_queue.hpp): a few microseconds of work each, so that
 // taking one costs little and the last ones even out the threads.
-constexpr std::size_t kPairChunk = 128, kParticleChunk = 64;
+constexpr std::size_t kPairChunk = 128;
 
 // The geometry of pair k of a given type, or false if the broad phase finds it apart (only asked
 // for pairs not in contact at the previous step). `d` is x_j - x_i (nearest image), d2 = |d|^2;
@@ -636,7 +636,7 @@ void gather(const Model& model, const State& state, const Predicted& pred, const
 }  // namespace
 
 void accumulate(const Model& model, const State& state, const Predicted& pred, const PairIncidence& inc,
-                const PairForces& pf, ParticleForces& out) {
+                const PairForces& pf, ParticleForces& out, const std::function<void(int, int)>& then) {
   const int nb = state.n_bulk;
   out.f_open.resize(nb);
   out.f_close.resize(nb);
@@ -653,7 +653,8 @@ void accumulate(const Model& model, const State& state, const Predicted& pred, c
     SphereBatch batch;
     std::size_t chunk = 0;
     while (queue.next(t, chunk)) {
-      for (int p = static_cast<int>(queue.begin(chunk)); p < static_cast<int>(queue.end(chunk)); ++p) {
+      const auto p0 = static_cast<int>(queue.begin(chunk)), p1 = static_cast<int>(queue.end(chunk));
+      for (int p = p0; p < p1; ++p) {
         if (model.species[state.species[p]].is_sphere()) {
           gather<true>(model, state, pred, inc, pf, p, out, batch);
           if (batch.n == SphereBatch::kLanes) batch.apply(h, out);
@@ -662,6 +663,7 @@ void accumulate(const Model& model, const State& state, const Predicted& pred, c
         }
       }
       batch.apply(h, out);
+      if (then) then(p0, p1);
     }
   }
 }

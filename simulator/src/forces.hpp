@@ -26,6 +26,7 @@
 #include "state.hpp"
 
 #include <array>
+#include <functional>
 #include <vector>
 
 namespace tumbler {
@@ -120,7 +121,10 @@ ForceCounters compute_pair_forces(const Model& model, State& state, const Predic
 // Sum pair results per bulk particle (deterministic order, independent of thread count), and make
 // the dashpots of touching pairs implicit in v_{n+1}: the forces were evaluated with the guesses
 // `pred`; each particle's sums are corrected by one Newton step with its damping matrix.
+// `then(p0, p1)`, if given, runs on each range of particles whose sums are done, on the thread that
+// summed them, while they are in its cache (the kick: integrator.hpp). A particle's sums read
+// only its own entries of `state`, so `then` may change those.
 void accumulate(const Model& model, const State& state, const Predicted& pred, const PairIncidence& inc,
-                const PairForces& pf, ParticleForces& out);
+                const PairForces& pf, ParticleForces& out, const std::function<void(int, int)>& then = {});
 
 }  // namespace tumbler

@@ -1,6 +1,9 @@
 #include "integrator.hpp"
 
+#include "chunk_queue.hpp"
 #include "rigid_body.hpp"
+
+#include <omp.h>
 
 #include <algorithm>
 #include <cmath>
@@ -8,14 +11,13 @@
 
 namespace tumbler {
 
-void kick_drift(const Model& model, State& state, Displacements& moved) {
+namespace {
+// The drift of bulk particles [p0, p1), and the dashpots' guesses of their v_{n+1} (predict()).
+void drift(const Model& model, State& state, Predicted& pred, int p0, int p1, Displacements& mine) {
   const double dt = model.dt, h = 0.5 * model.dt;
   const Domain& d = model.domain;
-  const int nb = state.n_bulk;
   const bool listed = state.list_valid;
-  Displacements mine;
-#pragma omp for schedule(static) nowait
-  for (int p = 0; p < nb; ++p) {
+  for (int p = p0; p < p1; ++p) {
     state.v[p] += h * state.a[p];
     state.w[p] += h * state.alpha[p];
     const Species& s = model.species[state.species[p]];
@@ -39,10 +41,12 @@ void kick_drift(const Model& model, State& state, Displacements& moved) {
       else if (x[k] >= d.hi[k]) x[k] -= L;
     }
     if (listed) mine.add(displacement2(d, state, p));
+    // v_n + dt a_n (state.v now holds v_{n+1/2} = v_n + dt/2 a_n)
+    pred.v[p] = state.v[p] + h * state.a[p];
+    pred.w[p] = state.w[p] + h * state.alpha[p];
   }
-#pragma omp critical(tumbler_displacements)
-  moved.merge(mine);
 }
+}  // namespace
 
 void move_wall(const Model& model, State& state) {
   const int n = state.n();
@@ -73,15 +77,21 @@ Displacements drift_and_predict(const Model& model, State& state, double wall_an
   state.wall_angle = wall_angle;
   pred.v.resize(state.n_bulk);
   pred.w.resize(state.n_bulk);
-  // One parallel region for the three loops. The bulk loops share one static schedule (the same
-  // thread takes particle p in both), so the predictor needs no barrier after the drift; the
-  // wall's loop is independent of both.
+  // One parallel region: each thread moves its share of the wall, then drifts the bulk in chunks,
+  // taking others' when its own are done (ChunkQueue: a static split waited at its end for the
+  // slower core).
+  const int nt = state.n_bulk >= kParallelMin ? omp_get_max_threads() : 1;
+  ChunkQueue queue(static_cast<std::size_t>(state.n_bulk), kParticleChunk, nt);
   Displacements moved;
-#pragma omp parallel if (state.n_bulk >= kParallelMin)
+#pragma omp parallel num_threads(nt) if (nt > 1)
   {
-    kick_drift(model, state, moved);
     move_wall(model, state);
-    predict(model, state, pred);
+    Displacements mine;
+    std::size_t chunk = 0;
+    while (queue.next(omp_get_thread_num(), chunk))
+      drift(model, state, pred, static_cast<int>(queue.begin(chunk)), static_cast<int>(queue.end(chunk)), mine);
+#pragma omp critical(tumbler_displacements)
+    moved.merge(mine);
   }
   return moved;
 }
@@ -94,26 +104,25 @@ inline Vec3 angular_accel(const Species& s, const Eigen::Quaterniond& q, const V
 
 }  // namespace
 
-void kick(const Model& model, State& state, const ParticleForces& pf) {
-  const double h = 0.5 * model.dt;
-  const double c = h * model.dt;
-  const int nb = state.n_bulk;
-  // A sphere's kick multiplies by its species' 1/m and 1/I: divided per particle, its four vector
-  // quotients and one scalar one took a third of this loop's time (AR 1, one thread: the
-  // integration stage 0.055 -> 0.046 ms/step).
-  std::vector<double> inv_mass(model.species.size()), inv_inertia(model.species.size());
-  for (std::size_t k = 0; k < model.species.size(); ++k) {
-    inv_mass[k] = 1.0 / model.species[k].mass;
-    inv_inertia[k] = model.species[k].is_sphere() ? 1.0 / model.species[k].inertia : 0.0;
+// A sphere's kick multiplies by its species' 1/m and 1/I: divided per particle, its four vector
+// quotients and one scalar one took a third of the kick's time (AR 1, one thread: the integration
+// stage 0.055 -> 0.046 ms/step).
+KickFactors::KickFactors(const Model& model) : h(0.5 * model.dt), c(0.5 * model.dt * model.dt) {
+  for (const Species& s : model.species) {
+    inv_mass.push_back(1.0 / s.mass);
+    inv_inertia.push_back(s.is_sphere() ? 1.0 / s.inertia : 0.0);
   }
-#pragma omp parallel for schedule(static) if (nb >= kParallelMin)
-  for (int p = 0; p < nb; ++p) {
+}
+
+void kick(const Model& model, const KickFactors& k, State& state, const ParticleForces& pf, int p0, int p1) {
+  const double h = k.h, c = k.c;
+  for (int p = p0; p < p1; ++p) {
     const Species& s = model.species[state.species[p]];
     // The drift Verlet's x_{n+1} = x_n + dt v_n + dt^2/2 a_n missed where contacts closed or
     // opened within the step, for the next drift to add (the forces of this step were evaluated
     // without it, as their contacts are written; PairForces::f_drift): shift and turn.
     if (s.is_sphere()) {
-      const double im = inv_mass[state.species[p]], ii = inv_inertia[state.species[p]];
+      const double im = k.inv_mass[state.species[p]], ii = k.inv_inertia[state.species[p]];
       state.v[p] += h * (im * pf.f_close[p] + model.gravity);
       state.shift[p] = (c * im) * pf.f_drift[p];
       state.turn[p].setZero();

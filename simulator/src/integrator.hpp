@@ -1,6 +1,6 @@
 // Velocity Verlet for the bulk and the kinematic motion of the wall.
 //
-//   kick_drift: v_{n+1/2} = v_n + dt/2 a_n;  x_{n+1} = x_n + dt v_{n+1/2}   (bulk; w likewise)
+//   drift:      v_{n+1/2} = v_n + dt/2 a_n;  x_{n+1} = x_n + dt v_{n+1/2}   (bulk; w likewise)
 //   move_wall:  fixed particles at the wall angle of t_{n+1}, with their rigid-body v and w
 //   predict:    the guess of v_{n+1} the dashpots are evaluated at, v* = v_n + dt a_n (forces.hpp)
 //   kick:       v_{n+1} = v_{n+1/2} + dt/2 a_close;  then a_n <- a_open (the
@@ -15,22 +15,28 @@
 #include "neighbor.hpp"
 #include "state.hpp"
 
+#include <vector>
+
 namespace tumbler {
 
-// kick_drift, move_wall and predict are worksharing loops: inside a parallel region the team
-// shares each (no barrier after kick_drift and move_wall), outside one they run serially.
-// predict writes the bulk's guesses only, into pred sized [n_bulk] (fixed particles' are their
-// state.v and w).
-// kick_drift merges into `moved` the displacements since the list was built of the particles it
-// moves (where the list is valid; the two largest are exact values, so the merge order of the
-// threads does not matter).
-void kick_drift(const Model& model, State& state, Displacements& moved);
+// move_wall and predict are worksharing loops: inside a parallel region the team shares each (no
+// barrier after move_wall), outside one they run serially. predict writes the bulk's guesses
+// only, into pred sized [n_bulk] (fixed particles' are their state.v and w).
 void move_wall(const Model& model, State& state);
 void predict(const Model& model, const State& state, Predicted& pred);
-// The three, in one parallel region, the wall at `wall_angle` (the angle of t_{n+1}); returns the
-// bulk's displacements since the list was built (list_needs_rebuild).
+// The drift, move_wall and predict in one parallel region, the wall at `wall_angle` (the angle
+// of t_{n+1}), the bulk in chunks with stealing (chunk_queue.hpp); returns the bulk's
+// displacements since the list was built (list_needs_rebuild; the two largest are exact values,
+// so the threads' merge order does not matter).
 Displacements drift_and_predict(const Model& model, State& state, double wall_angle, Predicted& pred);
-void kick(const Model& model, State& state, const ParticleForces& pf);
+// The kick of bulk particles [p0, p1) from their sums (serial; accumulate() runs it on each chunk
+// of particles it has summed). KickFactors: per species 1/m and (spheres) 1/I, dt/2, dt^2/2.
+struct KickFactors {
+  explicit KickFactors(const Model& model);
+  std::vector<double> inv_mass, inv_inertia;
+  double h, c;
+};
+void kick(const Model& model, const KickFactors& k, State& state, const ParticleForces& pf, int p0, int p1);
 // Set a and alpha from a force evaluation at the current state;
 // used once before the first step.
 void set_accelerations(const Model& model, State& state, const ParticleForces& pf);

@@ -33,7 +33,7 @@ inline Vec3 min_image(const Domain& d, const Vec3& a, const Vec3& b) {
 
 // The two largest squared displacements of bulk particles since the list was built (periodic
 // axes: nearest image), which list_needs_rebuild weighs against the skin. The drift measures them
-// as it moves the particles (kick_drift).
+// as it moves the particles (drift_and_predict).
 struct Displacements {
   double first = 0.0, second = 0.0;
   void add(double m) {

@@ -28,7 +28,7 @@ Simulation::Simulation(Model model, State state) : model_(std::move(model)), sta
     }
 }
 
-void Simulation::evaluate_forces(const Displacements* moved) {
+void Simulation::evaluate_forces(const Displacements* moved, const std::function<void(int, int)>& then) {
   if (farthest_fixed_ == -2) farthest_fixed_ = farthest_fixed(model_, state_);
   const Displacements bulk = moved ? *moved : bulk_displacements(model_, state_);
   if (list_needs_rebuild(model_, state_, farthest_fixed_, bulk)) {
@@ -71,7 +71,7 @@ void Simulation::evaluate_forces(const Displacements* moved) {
       incidence_.build(state_);
       incidence_.list_build = counters_.list_builds;
     }
-    accumulate(model_, state_, pred_, incidence_, pair_forces_, particle_forces_);
+    accumulate(model_, state_, pred_, incidence_, pair_forces_, particle_forces_, then);
   }
   counters_.contacts_last = fc.contacts;
   elastic_energy_ = fc.elastic_energy;
@@ -128,11 +128,10 @@ void Simulation::step() {
         state_.stage == Stage::Run ? state_.wall_omega * (t_next - state_.stage_start_time) : state_.wall_angle;
     moved = drift_and_predict(model_, state_, angle, pred_);
   }
-  evaluate_forces(&moved);
-  {
-    ScopedTimer t(times_, Timer::Integration);
-    kick(model_, state_, particle_forces_);
-  }
+  // The closing half kick runs inside the sums, on each chunk of particles as soon as it is
+  // summed (its time counts in the forces stage).
+  const KickFactors factors(model_);
+  evaluate_forces(&moved, [&](int p0, int p1) { kick(model_, factors, state_, particle_forces_, p0, p1); });
   ++state_.step;
   state_.time = static_cast<double>(state_.step) * model_.dt;
   state_.wall_work += model_.dt * wall_power_;

@@ -16,12 +16,15 @@
 #include <array>
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
 namespace tumbler {
 
 // The contact stage is timed per pair type (PairType order), as each type runs as its own pass.
+// Forces: the per-particle sums with the closing half kick run inside them (accumulate());
+// integration: the drift, the predictor and the wall's motion.
 enum class Timer : int {
   Neighbor = 0,
   ContactsSphereSphere,
@@ -115,8 +118,8 @@ class Simulation {
  private:
   void prime_forces();
   // `moved`: the bulk's displacements since the list was built, as the drift measured them
-  // (nullptr: measure them here).
-  void evaluate_forces(const Displacements* moved);
+  // (nullptr: measure them here). `then`: as in accumulate() (the kick).
+  void evaluate_forces(const Displacements* moved, const std::function<void(int, int)>& then = {});
   void check_energy();  // NaN and energy guards (every 100 steps)
 
   Model model_;
