@@ -4,6 +4,7 @@
 #include "neighbor.hpp"
 #include "rigid_body.hpp"
 
+#include <immintrin.h>
 #include <omp.h>
 
 #include <algorithm>
@@ -145,6 +146,24 @@ double crossing_time(double delta0, double u0, double c2, double dt) {
   return best <= dt ? best : linear;
 }
 
+// y = sqrt(x) for n values, in packed square roots where the target has them: the same correctly
+// rounded roots as std::sqrt. A loop of std::sqrt stays scalar, each root behind a branch to the
+// library call that sets errno (which keeps g++ from vectorising it, even under omp simd), and
+// perf put 9 % of the sphere pass on it. (-fno-math-errno vectorises it too, but then g++ stopped
+// inlining contact_force: the pass got 9 % slower.)
+inline void sqrt_all(const double* x, double* y, std::size_t n) {
+  std::size_t l = 0;
+#if defined(__AVX512F__)
+  // (maskz: the plain form trips g++ 12's -Wmaybe-uninitialized inside its own header)
+  for (; l + 8 <= n; l += 8) _mm512_storeu_pd(y + l, _mm512_maskz_sqrt_pd(0xff, _mm512_loadu_pd(x + l)));
+#elif defined(__AVX__)
+  for (; l + 4 <= n; l += 4) _mm256_storeu_pd(y + l, _mm256_sqrt_pd(_mm256_loadu_pd(x + l)));
+#elif defined(__SSE2__)
+  for (; l + 2 <= n; l += 2) _mm_storeu_pd(y + l, _mm_sqrt_pd(_mm_loadu_pd(x + l)));
+#endif
+  for (; l < n; ++l) y[l] = std::sqrt(x[l]);
+}
+
 template <PairType T>
 ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
                         const std::vector<int>* indices, PairForces& out) {
@@ -183,10 +202,7 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         sep[m - m0] = min_image(model.domain, state.x[pr.i], state.x[pr.j]);
       }
       for (std::size_t l = 0; l < m1 - m0; ++l) sep2[l] = sep[l].squaredNorm();
-      if constexpr (T == PairType::SphereSphere) {
-#pragma omp simd
-        for (std::size_t l = 0; l < m1 - m0; ++l) dist[l] = std::sqrt(sep2[l]);
-      }
+      if constexpr (T == PairType::SphereSphere) sqrt_all(sep2.data(), dist.data(), m1 - m0);
       for (std::size_t m = m0; m < m1; ++m) {
         const std::size_t k = indices ? static_cast<std::size_t>((*indices)[m]) : m;
         Pair& pr = state.pairs[k];
