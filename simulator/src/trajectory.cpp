@@ -115,12 +115,13 @@ struct Layout {
   std::vector<h5::Series*> rows() { return {&contacts.i, &contacts.j, &contacts.point, &contacts.force}; }
 };
 
-// Frames per chunk of a value with records of shape `record`: about kValueChunkBytes a chunk, so
-// that a run's chunk index stays small (its splits are what a kill can cost, point 6).
+// Frames per chunk of a value with records of shape `record`: about kValueChunkBytes a chunk, and
+// at least 4 frames (big drums), so that a run's chunk index stays small (its splits are what a
+// kill can cost, point 6).
 hsize_t value_chunk_frames(hid_t type, const std::vector<hsize_t>& record) {
   hsize_t bytes = H5Tget_size(type);
   for (hsize_t r : record) bytes *= r;
-  return std::clamp<hsize_t>(kValueChunkBytes / std::max<hsize_t>(bytes, 1), 1, kFrameChunk);
+  return std::clamp<hsize_t>(kValueChunkBytes / std::max<hsize_t>(bytes, 1), 4, kFrameChunk);
 }
 
 TimeSeries create_element(h5::Group& parent, const std::string& name, hid_t value_type,
