@@ -755,8 +755,9 @@ TEST(Trajectory, SurvivesSigkillAtRandomMoments) {
 // the frame, its writes are replayed one by one. After every write, and inside every write at
 // each page boundary (where a kill interrupts a long write: the kernel copies a write page by
 // page and checks for a fatal signal before each), the copy must hold every frame finished
-// before and no wrong value. The frames probed start new chunks in every dataset kind (found
-// from the file's own chunking), or have no contacts.
+// before and no wrong value. The frames probed: the first, one without contacts, the first of a
+// new chunk of positions, of orientations and of contact rows (found from the file's own
+// chunking), and frame 100.
 TEST(Trajectory, NoKillPointInsideAFrameLosesAFinishedFrame) {
   TempDir dir;
   const std::string path = dir / "t.h5", copy = dir / "copy.h5";
@@ -799,7 +800,8 @@ TEST(Trajectory, NoKillPointInsideAFrameLosesAFinishedFrame) {
     };
     int kill_points = 0;
     for (const FileOp& op : rec.ops) {
-      const std::int64_t frames = check_killed_file(copy, f, f);
+      // f frames were finished; frame f may count already once its last metadata is written.
+      const std::int64_t frames = check_killed_file(copy, f, f + 1);
       ++kill_points;
       if (::testing::Test::HasFailure()) {
         ADD_FAILURE() << "killed before a write of " << op.bytes.size() << " bytes at " << op.offset << ": " << frames << " frames";
@@ -808,7 +810,7 @@ TEST(Trajectory, NoKillPointInsideAFrameLosesAFinishedFrame) {
       const off_t end = op.offset + static_cast<off_t>(op.bytes.size());
       for (off_t page = (op.offset / 4096 + 1) * 4096; !op.truncate && page < end; page += 4096) {
         ASSERT_TRUE(write_part(op, static_cast<std::size_t>(page - op.offset)));
-        check_killed_file(copy, f, f);
+        check_killed_file(copy, f, f + 1);
         ++kill_points;
         if (::testing::Test::HasFailure()) {
           ADD_FAILURE() << "killed inside a write of " << op.bytes.size() << " bytes at " << op.offset
