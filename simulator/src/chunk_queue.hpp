@@ -2,9 +2,9 @@
 // per-particle sums with the kick, and the drift.
 //
 // Indices [0, n) are cut into chunks and the chunks into one contiguous range per thread, evenly
-// by count: within a chunk of where OpenMP's static schedule cuts the other particle loops, so that
-// each thread works mostly on the particles whose data it wrote (reorder.hpp). A thread that has finished its own range takes chunks from the end of
-// another's. On the 2-core machines of docs/performance.md one core often runs 30-60 % slower than
+// by count: within a chunk of where OpenMP's static schedule cuts a loop, so that each thread
+// works mostly on the particles whose data it wrote (reorder.hpp). A thread that has finished its
+// own range takes chunks from the end of another's. On the 2-core machines of docs/performance.md one core often runs 30-60 % slower than
 // the other for seconds at a time (the host's other load); a static split then waits for it at
 // every loop's end. Which thread runs a chunk varies from run to run, so a caller keeps its
 // results per index, or per chunk and adds them in chunk order: the same for any thread count and

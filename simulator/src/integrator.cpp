@@ -12,7 +12,14 @@
 namespace tumbler {
 
 namespace {
-// The drift of bulk particles [p0, p1), and the dashpots' guesses of their v_{n+1} (predict()).
+// The dashpots' guess of bulk particle p's v_{n+1}: v_n + dt a_n (state.v holds
+// v_{n+1/2} = v_n + dt/2 a_n).
+inline void predict_one(const State& state, Predicted& pred, int p, double h) {
+  pred.v[p] = state.v[p] + h * state.a[p];
+  pred.w[p] = state.w[p] + h * state.alpha[p];
+}
+
+// The drift of bulk particles [p0, p1), and their predictions (predict_one).
 void drift(const Model& model, State& state, Predicted& pred, int p0, int p1, Displacements& mine) {
   const double dt = model.dt, h = 0.5 * model.dt;
   const Domain& d = model.domain;
@@ -41,9 +48,7 @@ void drift(const Model& model, State& state, Predicted& pred, int p0, int p1, Di
       else if (x[k] >= d.hi[k]) x[k] -= L;
     }
     if (listed) mine.add(displacement2(d, state, p));
-    // v_n + dt a_n (state.v now holds v_{n+1/2} = v_n + dt/2 a_n)
-    pred.v[p] = state.v[p] + h * state.a[p];
-    pred.w[p] = state.w[p] + h * state.alpha[p];
+    predict_one(state, pred, p, h);
   }
 }
 }  // namespace
@@ -67,10 +72,7 @@ void predict(const Model& model, const State& state, Predicted& pred) {
   const int nb = state.n_bulk;
   const double h = 0.5 * model.dt;
 #pragma omp for schedule(static)
-  for (int p = 0; p < nb; ++p) {  // v_n + dt a_n (state.v holds v_{n+1/2} = v_n + dt/2 a_n)
-    pred.v[p] = state.v[p] + h * state.a[p];
-    pred.w[p] = state.w[p] + h * state.alpha[p];
-  }
+  for (int p = 0; p < nb; ++p) predict_one(state, pred, p, h);
 }
 
 Displacements drift_and_predict(const Model& model, State& state, double wall_angle, Predicted& pred) {
