@@ -15,6 +15,7 @@ namespace tumbler {
 
 void PairForces::resize(std::size_t n) {
   result.resize(n);
+  branches.resize(n);
   f_close.resize(n);
   f_drift.resize(n);
   state.resize(n);
@@ -231,10 +232,8 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
                                    j_free ? pred.w[j] : state.w[j], bj);
         };
         auto set_damping = [&] {
-          const double kappa = j < state.n_bulk ? 2.0 : 1.0;
-          out.result[k].normal = g.n;
-          out.result[k].damp_n = kappa * law.gamma_n;
-          out.result[k].damp_t = kappa * law.gamma_t;
+          const int law_index = state.species[i] * model.n_species() + state.species[j];
+          out.result[k].dashpots = 2 * law_index + (j < state.n_bulk ? 0 : 1);
         };
         // The contact points' relative velocity at t_n + s dt, where the contact begins or ends
         // within the step: the drift velocity (the step's mean) moved by the accelerations at t_n.
@@ -337,8 +336,9 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
           pr.in_contact = false;
         }
         if (out.state[k] == kApart) continue;
-        out.result[k].b_i = bi;
-        out.result[k].b_j = bj;
+        out.result[k].normal = g.n;
+        out.result[k].delta = g.delta;
+        if constexpr (T != PairType::SphereSphere) out.branches[k] = {bi, bj};
         if (out.state[k] == kOpened) continue;
         pr.in_contact = true;
         ++contacts;
@@ -373,6 +373,16 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
 ForceCounters compute_pair_forces(const Model& model, State& state, const Predicted& pred, PairType type,
                                   const std::vector<int>* indices, PairForces& out) {
   out.resize(state.pairs.size());
+  const int ns = model.n_species();
+  out.dashpots.resize(static_cast<std::size_t>(2 * ns * ns));
+  for (int a = 0; a < ns; ++a)
+    for (int b = 0; b < ns; ++b) {
+      const ContactLaw& law = model.law(a, b);
+      for (int fixed = 0; fixed < 2; ++fixed) {
+        const double kappa = fixed ? 1.0 : 2.0;
+        out.dashpots[static_cast<std::size_t>(2 * (a * ns + b) + fixed)] = {kappa * law.gamma_n, kappa * law.gamma_t};
+      }
+    }
   switch (type) {
     case PairType::SphereSphere: return pair_pass<PairType::SphereSphere>(model, state, pred, indices, out);
     case PairType::SphereSpheroid: return pair_pass<PairType::SphereSpheroid>(model, state, pred, indices, out);
@@ -581,20 +591,26 @@ void gather(const Model& model, const State& state, const Predicted& pred, const
   Vec3 fd = Vec3::Zero(), td = Vec3::Zero(), ft = Vec3::Zero(), tt = Vec3::Zero();  // ft, tt: touching pairs
   std::conditional_t<Sphere, SphereDamping, DampingMatrix> damping;
   bool damped = false;
+  const Species& sp = model.species[state.species[p]];
+  const double radius = sp.radius;  // (spheres)
   for (int e = inc.start[p]; e < inc.start[p + 1]; ++e) {
     const int k = inc.entry[e] >> 1;
     const unsigned char s = pf.state[k];
     if (s == kApart) continue;
     const bool is_j = inc.entry[e] & 1;
-    const Vec3& b = is_j ? pf.result[k].b_j : pf.result[k].b_i;
+    const PairResult& r = pf.result[k];
+    Vec3 b;
+    if constexpr (Sphere) b = sphere_branch(r, is_j, radius);
+    else b = is_j ? pf.branches[k].b_j : pf.branches[k].b_i;
     const double sign = is_j ? -1.0 : 1.0;  // the force on j is the reaction
     if (s == kTouching) {  // one force closes this step and opens the next
-      const Vec3 f = sign * pf.result[k].f_open;
+      const Vec3 f = sign * r.f_open;
       ft += f;
       add_cross(tt, b, f);
-      if (pf.result[k].damp_n != 0.0 || pf.result[k].damp_t != 0.0) {
-        if constexpr (Sphere) damping.add(pf.result[k].damp_n, pf.result[k].damp_t, pf.result[k].normal, b);
-        else add_damping(damping, pf.result[k].damp_n, pf.result[k].damp_t, pf.result[k].normal, b);
+      const auto& [damp_n, damp_t] = pf.dashpots[static_cast<std::size_t>(r.dashpots)];
+      if (damp_n != 0.0 || damp_t != 0.0) {
+        if constexpr (Sphere) damping.add(damp_n, damp_t, r.normal, b);
+        else add_damping(damping, damp_n, damp_t, r.normal, b);
         damped = true;
       }
       continue;
@@ -622,7 +638,6 @@ void gather(const Model& model, const State& state, const Predicted& pred, const
     // contracts the guess's error for any damping and any number of contacts
     // (docs/contact-model.md). Only touching pairs are in D, whose closing and opening forces are
     // one, so the same D dx comes off both.
-    const Species& sp = model.species[state.species[p]];
     const double h = 0.5 * model.dt;
     // M (u - g), with M u = M v_{n+1/2} + dt/2 (F_close + m gravity)
     const Vec3 rv = sp.mass * (state.v[p] - pred.v[p] + h * model.gravity) + h * fc;

@@ -44,20 +44,35 @@ enum PairState : unsigned char {
   kClosed = 2,    // contact began during this step: f_open and f_close differ
   kOpened = 3,    // contact ended during this step: only f_close (f_open = 0)
 };
-// What the sums read of a pair in contact, in one record of two cache lines (the first for a
-// touching pair's force and dashpots, the second for its branches): the sums reach a pair through
-// either body, at random, and fetched from separate arrays the same values took six lines.
+// What the sums read of a pair in contact, in one record of one cache line: the sums reach a pair
+// through either body, at random. A sphere's branch vector (centre -> contact point) lies along
+// the normal, so it follows from the overlap and the sphere's radius (sphere_branch); the
+// branches of a spheroid are kept apart (PairForces::branches). With all of it in the record (two
+// lines), the sphere pass wrote and the sums read a second line per pair.
 struct alignas(64) PairResult {
   Vec3 f_open;             // force on i
   Vec3 normal;             // contact normal (i -> j)
-  // The pair's dashpots as accumulate() takes them into the damping matrices (written for
-  // touching pairs only): gamma_n and gamma_t, times 2 between two free bodies, 1 against a
-  // fixed one.
-  double damp_n, damp_t;
-  Vec3 b_i, b_j;           // branch vectors, centre -> contact point (torques)
+  double delta;            // overlap
+  // Touching pairs: the pair's dashpots as accumulate() takes them into the damping matrices,
+  // PairForces::dashpots[dashpots].
+  std::int32_t dashpots;
+};
+// A sphere's branch vector in a pair (not apart): from the centre of i, (r - delta/2) n; of j,
+// -(r - delta/2) n (docs/contact-model.md: the contact point lies delta/2 inside each surface).
+inline Vec3 sphere_branch(const PairResult& r, bool is_j, double radius) {
+  const double s = radius - 0.5 * r.delta;
+  return (is_j ? -s : s) * r.normal;
+}
+struct PairBranches {
+  Vec3 b_i, b_j;           // centre -> contact point
 };
 struct PairForces {
   std::vector<PairResult> result;
+  // Pairs with a spheroid, not apart: the branch vectors (a spheroid's is not along the normal).
+  std::vector<PairBranches> branches;
+  // Per law and kind of partner, [2 law + (j fixed)]: gamma_n and gamma_t, times 2 between two free
+  // bodies, 1 against a fixed one.
+  std::vector<std::array<double, 2>> dashpots;
   std::vector<Vec3> f_close;               // force on i
   // On the steps a contact closes or opens: the drift Verlet missed, as the force on i that gives
   // it over dt^2/2: (the moment of the step's force about t_{n+1}, less Verlet's dt^2/2 F_n) /
@@ -65,6 +80,11 @@ struct PairForces {
   std::vector<Vec3> f_drift;
   std::vector<unsigned char> state;        // PairState
   void resize(std::size_t n);
+  // The branch vector of body i (is_j false) or j of pair k (not apart); `body` its species.
+  Vec3 branch(std::size_t k, bool is_j, const Species& body) const {
+    if (body.is_sphere()) return sphere_branch(result[k], is_j, body.radius);
+    return is_j ? branches[k].b_j : branches[k].b_i;
+  }
 };
 
 // Per-bulk-particle sums, [n_bulk]: force and torque to close this step and to open the next one,

@@ -5,9 +5,12 @@
 #include "neighbor.hpp"
 #include "reorder.hpp"
 
+#include <malloc.h>
+
 #include <cmath>
-#include <limits>
 #include <cstdio>
+#include <limits>
+#include <mutex>
 
 namespace tumbler {
 
@@ -17,7 +20,27 @@ double StageTimes::total() const {
   return t;
 }
 
+namespace {
+
+// The list build's vectors (the pairs, several hundred KB for the paper drum) are allocated and
+// freed about every 30 steps. glibc's malloc hands such blocks back to the system on free, by its
+// own adaptive thresholds, and then every page is faulted in again on the next build: when it did
+// (a change of heap layout was enough), 6000 more page faults in 3000 steps cost the neighbour
+// search 0.02 ms/step on 2 threads (0.033 -> 0.055). Fixed thresholds keep the memory in the
+// process: blocks up to 32 MiB (the most glibc allows) come from the heap, and freed memory is
+// returned only beyond 1 GiB.
+void keep_freed_memory() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    mallopt(M_MMAP_THRESHOLD, 32 << 20);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  });
+}
+
+}  // namespace
+
 Simulation::Simulation(Model model, State state) : model_(std::move(model)), state_(std::move(state)) {
+  keep_freed_memory();
   const int ns = model_.n_species();
   for (int a = 0; a < ns; ++a)
     for (int b = 0; b < ns; ++b) {
@@ -288,7 +311,7 @@ std::vector<ContactRecord> Simulation::contacts() const {
     ContactRecord c;
     c.i = particle_id(state_, p.i);
     c.j = particle_id(state_, p.j);
-    c.point = state_.x[p.i] + pair_forces_.result[k].b_i;
+    c.point = state_.x[p.i] + pair_forces_.branch(k, false, model_.species[state_.species[p.i]]);
     c.force = pair_forces_.result[k].f_open;
     if (c.i > c.j) std::swap(c.i, c.j), c.force = -c.force;  // ids in file order: i < j
     out.push_back(c);

@@ -97,12 +97,14 @@ TEST(Sums, SphereCorrectionSolvesItsDampedSystem) {
       ASSERT_EQ(r.pairs.state[k], kTouching);
       ++touching;
       const PairResult& q = r.pairs.result[k];
+      const Vec3 b_i = r.pairs.branch(k, false, ball);
+      const auto [damp_n, damp_t] = r.pairs.dashpots[static_cast<std::size_t>(q.dashpots)];
       F += q.f_open;
-      T += q.b_i.cross(q.f_open);
+      T += b_i.cross(q.f_open);
       Eigen::Matrix<double, 3, 6> J;
-      J << Eigen::Matrix3d::Identity(), -cross_matrix(q.b_i);
+      J << Eigen::Matrix3d::Identity(), -cross_matrix(b_i);
       const Eigen::Matrix3d G =
-          q.damp_t * Eigen::Matrix3d::Identity() + (q.damp_n - q.damp_t) * q.normal * q.normal.transpose();
+          damp_t * Eigen::Matrix3d::Identity() + (damp_n - damp_t) * q.normal * q.normal.transpose();
       D += J.transpose() * G * J;
     }
     Eigen::Matrix<double, 6, 6> A = h * D;
