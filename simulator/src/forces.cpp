@@ -232,8 +232,8 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
                                    j_free ? pred.w[j] : state.w[j], bj);
         };
         auto set_damping = [&] {
-          const int law_index = state.species[i] * model.n_species() + state.species[j];
-          out.result[k].dashpots = 2 * law_index + (j < state.n_bulk ? 0 : 1);
+          out.result[k].dashpots =
+              PairForces::dashpot_slot(model.n_species(), state.species[i], state.species[j], j >= state.n_bulk);
         };
         // The contact points' relative velocity at t_n + s dt, where the contact begins or ends
         // within the step: the drift velocity (the step's mean) moved by the accelerations at t_n.
@@ -378,9 +378,10 @@ ForceCounters compute_pair_forces(const Model& model, State& state, const Predic
   for (int a = 0; a < ns; ++a)
     for (int b = 0; b < ns; ++b) {
       const ContactLaw& law = model.law(a, b);
-      for (int fixed = 0; fixed < 2; ++fixed) {
+      for (const bool fixed : {false, true}) {
         const double kappa = fixed ? 1.0 : 2.0;
-        out.dashpots[static_cast<std::size_t>(2 * (a * ns + b) + fixed)] = {kappa * law.gamma_n, kappa * law.gamma_t};
+        out.dashpots[static_cast<std::size_t>(PairForces::dashpot_slot(ns, a, b, fixed))] = {kappa * law.gamma_n,
+                                                                                             kappa * law.gamma_t};
       }
     }
   switch (type) {

@@ -70,9 +70,12 @@ struct PairForces {
   std::vector<PairResult> result;
   // Pairs with a spheroid, not apart: the branch vectors (a spheroid's is not along the normal).
   std::vector<PairBranches> branches;
-  // Per law and kind of partner, [2 law + (j fixed)]: gamma_n and gamma_t, times 2 between two free
+  // Per law and kind of partner, [dashpot_slot]: gamma_n and gamma_t, times 2 between two free
   // bodies, 1 against a fixed one.
   std::vector<std::array<double, 2>> dashpots;
+  static int dashpot_slot(int n_species, int species_i, int species_j, bool j_fixed) {
+    return 2 * (species_i * n_species + species_j) + (j_fixed ? 1 : 0);
+  }
   std::vector<Vec3> f_close;               // force on i
   // On the steps a contact closes or opens: the drift Verlet missed, as the force on i that gives
   // it over dt^2/2: (the moment of the step's force about t_{n+1}, less Verlet's dt^2/2 F_n) /

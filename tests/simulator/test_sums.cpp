@@ -97,8 +97,19 @@ TEST(Sums, SphereCorrectionSolvesItsDampedSystem) {
       ASSERT_EQ(r.pairs.state[k], kTouching);
       ++touching;
       const PairResult& q = r.pairs.result[k];
-      const Vec3 b_i = r.pairs.branch(k, false, ball);
+      // The record's branch vectors and dashpots against the geometry and the law: the contact
+      // point delta/2 inside each surface on the line of centres; a post is fixed (gammas x 1).
+      const int j = s.state.pairs[k].j;
+      const Species& post = m.species[s.state.species[j]];
+      const Vec3 d = s.state.x[j] - s.state.x[p];
+      const double delta = ball.radius + post.radius - d.norm();
+      const Vec3 n = d.normalized(), b_i = (ball.radius - 0.5 * delta) * n, b_j = -(post.radius - 0.5 * delta) * n;
+      ASSERT_LT((r.pairs.branch(k, false, ball) - b_i).norm(), 1e-14) << "pair " << k;
+      ASSERT_LT((r.pairs.branch(k, true, post) - b_j).norm(), 1e-14) << "pair " << k;
+      const ContactLaw& law = m.law(s.state.species[p], s.state.species[j]);
       const auto [damp_n, damp_t] = r.pairs.dashpots[static_cast<std::size_t>(q.dashpots)];
+      ASSERT_EQ(damp_n, law.gamma_n);
+      ASSERT_EQ(damp_t, law.gamma_t);
       F += q.f_open;
       T += b_i.cross(q.f_open);
       Eigen::Matrix<double, 3, 6> J;
