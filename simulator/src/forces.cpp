@@ -71,9 +71,14 @@ bool pair_geometry_at(const State& state, double model_dt, const SolverSettings&
       if (pr.gap > 0.0) return false;
     }
     const Pose a{state.x[i], state.q[i]}, b{state.x[i] + d, state.q[j]};
-    if (!pr.in_contact && !pair_may_touch(si, a, sj, b, 0.0)) {
-      pr.gap = 0.0;
-      return false;
+    if (!pr.in_contact) {
+      // The broad phase's bound, kept like the kernel's below: a pair whose boxes are apart is
+      // tested again only once the bodies may have closed the gap between them.
+      const double bound = pair_gap_bound(si, a, sj, b);
+      if (bound > 0.0) {
+        pr.gap = bound;
+        return false;
+      }
     }
     PairCall call;
     call.solver = solver;

@@ -224,12 +224,12 @@ EllipsoidPairContact ellipsoid_ellipsoid(const ShapeDesc& ea, const Pose& pa, co
   return out;
 }
 
-bool ellipsoids_may_touch(const ShapeDesc& ea, const Pose& pa, const ShapeDesc& eb,
-                          const Pose& pb, double margin) {
+double ellipsoids_gap_bound(const ShapeDesc& ea, const Pose& pa, const ShapeDesc& eb, const Pose& pb) {
   const Vec3 d = pb.x - pa.x;
-  const double slack = 1e-12 * (ea.bounding_radius() + eb.bounding_radius() + d.norm());
-  const double reach = ea.bounding_radius() + eb.bounding_radius() + margin + slack;
-  if (d.squaredNorm() > reach * reach) return false;
+  const double dist = d.norm();
+  const double slack = 1e-12 * (ea.bounding_radius() + eb.bounding_radius() + dist);
+  const double spheres = dist - (ea.bounding_radius() + eb.bounding_radius());
+  if (spheres > 0.0) return spheres - slack;
   // Oriented boxes (Gottschalk et al. 1996): R = R_A^T R_B, t = R_A^T d, in A's frame (from the
   // quaternions: one rotation matrix, not two and their product).
   const Eigen::Quaterniond qa_inv = pa.q.conjugate();
@@ -237,10 +237,10 @@ bool ellipsoids_may_touch(const ShapeDesc& ea, const Pose& pa, const ShapeDesc& 
   const Mat3 A = R.cwiseAbs().array() + 1e-12;  // guards near-parallel edges
   const Vec3 t = qa_inv * d;
   const Vec3 ha(ea.a, ea.b, ea.c), hb(eb.a, eb.b, eb.c);
-  const double m = margin + slack;
+  double gap = spheres;
   for (int i = 0; i < 3; ++i) {
-    if (std::abs(t[i]) > ha[i] + A.row(i).dot(hb) + m) return false;
-    if (std::abs(t.dot(R.col(i))) > A.col(i).dot(ha) + hb[i] + m) return false;
+    gap = std::max(gap, std::abs(t[i]) - (ha[i] + A.row(i).dot(hb)));          // A's face i
+    gap = std::max(gap, std::abs(t.dot(R.col(i))) - (A.col(i).dot(ha) + hb[i]));  // B's face i
   }
   for (int i = 0; i < 3; ++i) {
     const int i1 = (i + 1) % 3, i2 = (i + 2) % 3;
@@ -249,10 +249,10 @@ bool ellipsoids_may_touch(const ShapeDesc& ea, const Pose& pa, const ShapeDesc& 
       const double ra_ = ha[i1] * A(i2, j) + ha[i2] * A(i1, j);
       const double rb_ = hb[j1] * A(i, j2) + hb[j2] * A(i, j1);
       const double proj = std::abs(t[i2] * R(i1, j) - t[i1] * R(i2, j));
-      if (proj > ra_ + rb_ + m) return false;  // axis u_i x v_j, |axis| <= 1: margin conservative
+      gap = std::max(gap, proj - (ra_ + rb_));  // axis u_i x v_j, |axis| <= 1
     }
   }
-  return true;
+  return gap - slack;
 }
 
 }  // namespace tumbler

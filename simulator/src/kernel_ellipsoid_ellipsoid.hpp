@@ -67,10 +67,19 @@ EllipsoidPairContact ellipsoid_ellipsoid(const ShapeDesc& ea, const Pose& pa, co
                                          EllipsoidPairStats* stats = nullptr,
                                          const SolverSettings& solver = SolverSettings{});
 
-// Broad phase: bounding spheres, then the separating-axis test of the oriented bounding boxes
-// (15 axes), with `margin` added to every test. False only if the two bodies are certainly more
-// than `margin` apart; in particular never false for a pair in contact (delta >= 0).
-bool ellipsoids_may_touch(const ShapeDesc& ea, const Pose& pa, const ShapeDesc& eb,
-                          const Pose& pb, double margin = 0.0);
+// Broad phase: a lower bound on the distance between the two bodies, from the bounding spheres
+// and the separating-axis test of the oriented bounding boxes (15 axes): the largest gap between
+// the two boxes' projections on any of the axes (each axis a unit vector, or, for the nine
+// edge-edge axes, shorter: the gap along it then understates the one along its direction). 0 or
+// less: the boxes overlap, the bodies may touch. Less a relative 1e-12 for round-off, so that
+// it is never positive for a pair whose overlap is positive only through rounding.
+double ellipsoids_gap_bound(const ShapeDesc& ea, const Pose& pa, const ShapeDesc& eb, const Pose& pb);
+
+// False only if the two bodies are certainly more than `margin` apart (the bound above);
+// in particular never false for a pair in contact (delta >= 0).
+inline bool ellipsoids_may_touch(const ShapeDesc& ea, const Pose& pa, const ShapeDesc& eb,
+                                 const Pose& pb, double margin = 0.0) {
+  return ellipsoids_gap_bound(ea, pa, eb, pb) <= margin;
+}
 
 }  // namespace tumbler

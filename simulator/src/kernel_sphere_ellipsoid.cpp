@@ -227,14 +227,13 @@ ContactGeometry ellipsoid_sphere(const ShapeDesc& e, const Pose& pe, const Vec3&
   return g;
 }
 
-bool sphere_ellipsoid_may_touch(const Vec3& sphere_centre, double r, const ShapeDesc& e,
-                                const Pose& pe, double margin) {
+double sphere_ellipsoid_gap_bound(const Vec3& sphere_centre, double r, const ShapeDesc& e, const Pose& pe) {
   const Vec3 rel = sphere_centre - pe.x;
   const double rb = e.bounding_radius();
-  // A relative slack of 1e-12 keeps pairs whose overlap is positive only through rounding.
-  const double reach = (r + margin) + 1e-12 * (r + margin + rb);
-  const double outer = rb + reach;
-  if (rel.squaredNorm() > outer * outer) return false;
+  const double dist = rel.norm();
+  const double slack = 1e-12 * (r + rb + dist);
+  const double spheres = dist - (rb + r);
+  if (spheres > 0.0) return spheres - slack;
   const Vec3 y = pe.q.conjugate() * rel;  // into the body frame
   const double half[3] = {e.a, e.b, e.c};
   double excess2 = 0.0;  // squared distance from the box to the sphere centre
@@ -242,7 +241,7 @@ bool sphere_ellipsoid_may_touch(const Vec3& sphere_centre, double r, const Shape
     const double over = std::abs(y[i]) - half[i];
     if (over > 0.0) excess2 += over * over;
   }
-  return excess2 <= reach * reach;
+  return std::max(spheres, std::sqrt(excess2) - r) - slack;
 }
 
 }  // namespace tumbler

@@ -74,9 +74,17 @@ ContactGeometry sphere_ellipsoid(const Vec3& sphere_centre, double r, const Shap
 ContactGeometry ellipsoid_sphere(const ShapeDesc& e, const Pose& pe, const Vec3& sphere_centre,
                                  double r, KernelStats* stats = nullptr, double* t = nullptr);
 
-// Broad phase: false only if the sphere, grown by `margin`, certainly misses the ellipsoid
-// (bounding sphere, then the oriented bounding box). Never false for a pair with delta > -margin.
-bool sphere_ellipsoid_may_touch(const Vec3& sphere_centre, double r, const ShapeDesc& e,
-                                const Pose& pe, double margin = 0.0);
+// Broad phase: a lower bound on the distance between the sphere and the ellipsoid, the larger of
+// the bounding spheres' gap and the sphere's gap to the oriented bounding box; 0 or less: they
+// may touch. Less a relative 1e-12 for round-off, so that it is never positive for a pair whose
+// overlap is positive only through rounding.
+double sphere_ellipsoid_gap_bound(const Vec3& sphere_centre, double r, const ShapeDesc& e, const Pose& pe);
+
+// False only if the sphere, grown by `margin`, certainly misses the ellipsoid (the bound above).
+// Never false for a pair with delta > -margin.
+inline bool sphere_ellipsoid_may_touch(const Vec3& sphere_centre, double r, const ShapeDesc& e,
+                                       const Pose& pe, double margin = 0.0) {
+  return sphere_ellipsoid_gap_bound(sphere_centre, r, e, pe) <= margin;
+}
 
 }  // namespace tumbler

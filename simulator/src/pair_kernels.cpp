@@ -44,19 +44,15 @@ ContactGeometry kernel_spheroid_spheroid(const Species& a, const Pose& pa, const
   return c.g;
 }
 
-bool pair_may_touch(const Species& a, const Pose& pa, const Species& b, const Pose& pb, double margin) {
+double pair_gap_bound(const Species& a, const Pose& pa, const Species& b, const Pose& pb) {
   switch (pair_type(a.shape, b.shape)) {
-    case PairType::SphereSphere: {
-      const double reach = a.radius + b.radius + margin;
-      return (pb.x - pa.x).squaredNorm() < reach * reach;
-    }
+    case PairType::SphereSphere: return (pb.x - pa.x).norm() - (a.radius + b.radius);
     case PairType::SphereSpheroid:
-      return a.is_sphere() ? sphere_ellipsoid_may_touch(pa.x, a.radius, shape_desc(b), pb, margin)
-                           : sphere_ellipsoid_may_touch(pb.x, b.radius, shape_desc(a), pa, margin);
-    case PairType::SpheroidSpheroid:
-      return ellipsoids_may_touch(shape_desc(a), pa, shape_desc(b), pb, margin);
+      return a.is_sphere() ? sphere_ellipsoid_gap_bound(pa.x, a.radius, shape_desc(b), pb)
+                           : sphere_ellipsoid_gap_bound(pb.x, b.radius, shape_desc(a), pa);
+    case PairType::SpheroidSpheroid: return ellipsoids_gap_bound(shape_desc(a), pa, shape_desc(b), pb);
   }
-  return true;
+  return 0.0;
 }
 
 }  // namespace tumbler

@@ -10,8 +10,8 @@
 //
 // Every kernel takes the two species and poses (centre, orientation body -> world; B's centre is
 // the periodic image nearest A) and a PairCall that carries the warm start in and the solver's
-// report (iterations, fallback, failure) out. Broad phase per type: pair_may_touch() is false only
-// for pairs certainly farther apart than `margin` (bounding spheres, then the oriented boxes).
+// report (iterations, fallback, failure) out. Broad phase per type: pair_gap_bound() is a lower bound
+// on the distance between the bodies (bounding spheres, then the oriented boxes).
 #pragma once
 
 #include "contact.hpp"
@@ -72,8 +72,9 @@ inline PairKernel pair_kernel(Shape a, Shape b) {
   return kPairKernels[static_cast<int>(a)][static_cast<int>(b)];
 }
 
-// Broad phase; false only if the bodies are certainly more than `margin` apart.
-bool pair_may_touch(const Species& a, const Pose& pa, const Species& b, const Pose& pb, double margin);
+// Broad phase: a lower bound on the distance between the two bodies (bounding spheres, then the
+// oriented boxes); 0 or less: they may touch.
+double pair_gap_bound(const Species& a, const Pose& pa, const Species& b, const Pose& pb);
 
 // The geometry of a pair, cold (no warm start, no report): for set-up checks (explicit particles,
 // insertion) and tests.

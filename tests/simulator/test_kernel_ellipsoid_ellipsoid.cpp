@@ -395,6 +395,96 @@ TEST(KernelEllipsoidEllipsoid, FallbackAndDegenerateInputs) {
   EXPECT_THROW(ellipsoid_ellipsoid(box, pa, e, pb), std::invalid_argument);
 }
 
+// The distance between two ellipsoids, independently of the kernel: for convex bodies A and B the
+// set K = {x_B - x_A} has min_{k in K} n.k = n.(c_B - c_A) - h_A(n) - h_B(n) (h: support functions,
+// centrally symmetric bodies), and the distance is the largest value of that over unit n when it
+// is positive (the separating-plane duality); when the bodies overlap it is <= 0 for every n.
+// The maximum of this concave function is found on a Fibonacci sphere of directions, then polished
+// by a pattern search on the sphere, all in long double.
+LD distance_reference(const BodyL& A, const BodyL& B) {
+  const V3L d{B.c[0] - A.c[0], B.c[1] - A.c[1], B.c[2] - A.c[2]};
+  const auto g = [&](const V3L& n) {
+    V3L unused;
+    return n[0] * d[0] + n[1] * d[1] + n[2] * d[2] - A.support(n, unused) - B.support(n, unused);
+  };
+  const auto unit = [](V3L v) {
+    const LD l = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    for (LD& x : v) x /= l;
+    return v;
+  };
+  constexpr int kDirections = 4000;
+  V3L best{0, 0, 1};
+  LD best_g = g(best);
+  for (int k = 0; k < kDirections; ++k) {
+    const LD z = 1 - (2 * k + 1) / LD(kDirections), rho = std::sqrt(1 - z * z);
+    const LD phi = k * std::numbers::pi_v<LD> * (3 - std::sqrt(LD(5)));
+    const V3L n{rho * std::cos(phi), rho * std::sin(phi), z};
+    const LD v = g(n);
+    if (v > best_g) best_g = v, best = n;
+  }
+  for (LD step = 0.05L; step > 1e-13L;) {
+    // two tangent directions at `best`
+    const V3L helper = std::fabs(best[0]) < 0.6L ? V3L{1, 0, 0} : V3L{0, 1, 0};
+    V3L t1{best[1] * helper[2] - best[2] * helper[1], best[2] * helper[0] - best[0] * helper[2],
+           best[0] * helper[1] - best[1] * helper[0]};
+    t1 = unit(t1);
+    const V3L t2{best[1] * t1[2] - best[2] * t1[1], best[2] * t1[0] - best[0] * t1[2],
+                 best[0] * t1[1] - best[1] * t1[0]};
+    bool moved = false;
+    for (const auto& [a, b] : {std::pair{1, 0}, {-1, 0}, {0, 1}, {0, -1}, {1, 1}, {1, -1}, {-1, 1}, {-1, -1}}) {
+      V3L n;
+      for (int i = 0; i < 3; ++i) n[i] = best[i] + step * (a * t1[i] + b * t2[i]);
+      n = unit(n);
+      const LD v = g(n);
+      if (v > best_g) best_g = v, best = n, moved = true;
+    }
+    if (!moved) step /= 2;
+  }
+  return best_g;
+}
+
+// The broad phase's gap bound never exceeds the distance between the bodies (the conservative
+// advancement in forces.cpp skips a pair until its bound is used up), and is 0 or less for
+// overlapping ones; it is positive for many apart pairs (else it would save nothing).
+TEST(KernelEllipsoidEllipsoid, GapBoundNeverExceedsTheDistance) {
+  std::mt19937_64 rng(4242);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::normal_distribution<double> gauss;
+  for (const double ar : {0.1, 0.5, 2.5, 4.0}) {
+    const ShapeDesc e = spheroid_from_aspect_ratio(ar);
+    const double L = e.bounding_radius();
+    int violations = 0, apart = 0, bounded = 0;
+    double worst = -1e300, mean_ratio = 0;
+    for (int i = 0; i < 400; ++i) {
+      Case c;
+      c.pa.x = Vec3(6 * u(rng) - 3, 6 * u(rng) - 3, 6 * u(rng) - 3);
+      c.pa.q = random_rotation(rng);
+      c.pb.q = random_rotation(rng);
+      const Vec3 dir = Vec3(gauss(rng), gauss(rng), gauss(rng)).normalized();
+      const double target = -0.5 * e.c + 1.5 * L * u(rng);  // gap of the projections on dir
+      c.pb.x = c.pa.x + dir * (support_d(e, c.pa, dir) + support_d(e, c.pb, dir) + target);
+      const double bound = ellipsoids_gap_bound(e, c.pa, e, c.pb);
+      const double dist = double(std::max(LD(0), distance_reference(BodyL(e, c.pa), BodyL(e, c.pb))));
+      worst = std::max(worst, (bound - dist) / L);
+      if (bound > dist + 1e-12 * L) ++violations;
+      if (dist > 0) {
+        ++apart;
+        if (bound > 0) ++bounded, mean_ratio += bound / dist;
+      }
+    }
+    std::printf("AR %4.2f: %d of %d apart pairs with a positive bound, mean bound / distance %.2f; "
+                "largest (bound - distance) / L %.2e\n",
+                ar, bounded, apart, bounded ? mean_ratio / bounded : 0.0, worst);
+    EXPECT_EQ(violations, 0) << "AR " << ar;
+    EXPECT_GT(bounded, apart / 4) << "AR " << ar;
+  }
+  // Parallel needles side by side: the boxes' gap is the bodies' distance, 1 - 2 b.
+  const ShapeDesc e = spheroid_from_aspect_ratio(4);
+  Pose pa, pb;
+  pb.x = Vec3(0, 1.0, 0);
+  EXPECT_NEAR(ellipsoids_gap_bound(e, pa, e, pb), 1.0 - 2 * e.b, 1e-10);  // (less the slack)
+}
+
 TEST(KernelEllipsoidEllipsoid, BroadPhasePrunesFarPairs) {
   const ShapeDesc e = spheroid_from_aspect_ratio(4);  // a = 1.26, b = 0.315
   Pose pa, pb;

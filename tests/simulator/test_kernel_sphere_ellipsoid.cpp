@@ -612,6 +612,55 @@ TEST(KernelSphereEllipsoid, BroadPhasePrunesFarPairs) {
   EXPECT_TRUE(sphere_ellipsoid_may_touch(Vec3(0, 1.6, 0), 0.5, e, pe));  // long axis along y now
 }
 
+// The broad phase's gap bound never exceeds the distance between sphere and ellipsoid (the
+// reference's signed distance of the centre less r), is 0 or less where they overlap, and is
+// positive for many apart pairs.
+TEST(KernelSphereEllipsoid, GapBoundNeverExceedsTheDistance) {
+  std::mt19937_64 rng(4243);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::normal_distribution<double> gauss;
+  for (const double ar : {0.1, 0.5, 2.5, 4.0}) {
+    const ShapeDesc e = spheroid_from_aspect_ratio(ar);
+    const Reference ref(e);
+    const double L = e.bounding_radius();
+    int violations = 0, apart = 0, bounded = 0, ref_failures = 0;
+    double worst = -1e300, mean_ratio = 0;
+    for (int i = 0; i < 2000; ++i) {
+      Pose pose;
+      pose.x = Vec3(6 * u(rng) - 3, 6 * u(rng) - 3, 6 * u(rng) - 3);
+      pose.q = random_rotation(rng);
+      const double r = 0.25 + 0.25 * u(rng);
+      const Vec3 axes(e.a, e.b, e.c);
+      const Vec3 foot = axes.cwiseProduct(Vec3(gauss(rng), gauss(rng), gauss(rng)).normalized());
+      const Vec3 n = foot.cwiseQuotient(axes.cwiseProduct(axes)).normalized();
+      const Vec3 body = foot + (r - 0.3 * e.c + 1.5 * L * u(rng)) * n;  // from overlapping to 1.5 L apart
+      const Vec3 s = pose.x + pose.q.toRotationMatrix() * body;
+      const Reference::Result rr = ref.closest(V3L{body[0], body[1], body[2]});
+      if (!rr.ok) {
+        ++ref_failures;
+        continue;
+      }
+      const double dist = std::max(0.0, double(rr.d) - r);
+      const double bound = sphere_ellipsoid_gap_bound(s, r, e, pose);
+      worst = std::max(worst, (bound - dist) / L);
+      if (bound > dist + 1e-12 * L) ++violations;
+      if (dist > 0) {
+        ++apart;
+        if (bound > 0) ++bounded, mean_ratio += bound / dist;
+      }
+    }
+    std::printf("AR %4.2f: %d of %d apart pairs with a positive bound, mean bound / distance %.2f; "
+                "largest (bound - distance) / L %.2e\n",
+                ar, bounded, apart, bounded ? mean_ratio / bounded : 0.0, worst);
+    EXPECT_EQ(ref_failures, 0) << "AR " << ar;
+    EXPECT_EQ(violations, 0) << "AR " << ar;
+    EXPECT_GT(bounded, apart / 4) << "AR " << ar;
+  }
+  // Beside the long axis of a needle: the box's gap is the distance, 1 - r - b.
+  const ShapeDesc e = spheroid_from_aspect_ratio(4);
+  EXPECT_NEAR(sphere_ellipsoid_gap_bound(Vec3(0, 1.0, 0), 0.5, e, Pose{}), 0.5 - e.b, 1e-10);  // (less the slack)
+}
+
 TEST(KernelSphereEllipsoid, ShapeHelpers) {
   for (const double ar : kAspectRatios) {
     const ShapeDesc e = spheroid_from_aspect_ratio(ar);
