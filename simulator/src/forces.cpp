@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 #include <type_traits>
 
 namespace tumbler {
@@ -42,7 +43,7 @@ constexpr std::size_t kPairChunk = 128;
 // for pairs not in contact at the previous step). `d` is x_j - x_i (nearest image), d2 = |d|^2;
 // sphere pairs: dist = |d|.
 template <PairType T>
-bool pair_geometry_at(const State& state, double model_dt, const SolverSettings& solver, Pair& pr,
+bool pair_geometry_at(const State& state, const double* motion, const SolverSettings& solver, Pair& pr,
                       const Species& si, const Species& sj, const Vec3& d, double d2, double dist,
                       ContactGeometry& g, KernelCounters& kc) {
   const int i = pr.i, j = pr.j;
@@ -58,16 +59,7 @@ bool pair_geometry_at(const State& state, double model_dt, const SolverSettings&
       return false;
     }
     if (!pr.in_contact && pr.gap > 0.0) {
-      // Conservative advancement: the surfaces were at least `gap` apart; in one step no point of
-      // body p moves more than dt (|v_p| + |w_p| r_p) (r_p: bounding radius; 1.01 covers the
-      // change of w within a free rotation, which keeps |L| and the energy), plus the last step's
-      // missed drift the step added (state.shift and state.turn; 0 for fixed bodies).
-      const double dt = model_dt;
-      const double approach = dt * (state.v[i].norm() + state.v[j].norm() +
-                                    1.01 * (state.w[i].norm() * si.radius + state.w[j].norm() * sj.radius)) +
-                              state.shift[i].norm() + state.shift[j].norm() + state.turn[i].norm() * si.radius +
-                              state.turn[j].norm() * sj.radius;
-      pr.gap -= approach;
+      pr.gap -= motion[i] + motion[j];  // conservative advancement (bound_motion)
       if (pr.gap > 0.0) return false;
     }
     const Pose a{state.x[i], state.q[i]}, b{state.x[i] + d, state.q[j]};
@@ -178,6 +170,9 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
   const bool parallel = np >= static_cast<std::size_t>(kParallelMin);
   const int nt = parallel ? omp_get_max_threads() : 1;
   ChunkQueue queue(np, kPairChunk, nt);
+  if (T != PairType::SphereSphere && out.motion.size() != static_cast<std::size_t>(state.n()))
+    throw std::logic_error("compute_pair_forces: spheroid pairs need bound_motion() for this state first");
+  const double* motion = out.motion.data();
   // Per thread: the counts and the largest overlap, which do not depend on the order; per chunk:
   // the energy sums, added in chunk order below.
   struct Sums {
@@ -218,7 +213,7 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         const Vec3& d = sep[m - m0];
         out.state[k] = kApart;
         ContactGeometry g;
-        if (!pair_geometry_at<T>(state, dt, model.solver, pr, si, sj, d, sep2[m - m0], dist[m - m0], g, kc))
+        if (!pair_geometry_at<T>(state, motion, model.solver, pr, si, sj, d, sep2[m - m0], dist[m - m0], g, kc))
           continue;  // neither now nor before
 
         const Vec3 bi = g.point - state.x[i], bj = g.point - (state.x[i] + d);  // branches from the centres
@@ -374,6 +369,18 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
 }
 
 }  // namespace
+
+void bound_motion(const Model& model, const State& state, PairForces& out) {
+  const int n = state.n();
+  out.motion.resize(static_cast<std::size_t>(n));
+  const double dt = model.dt;
+  for (int p = 0; p < n; ++p) {
+    const Species& s = model.species[state.species[p]];
+    double m = dt * state.v[p].norm() + state.shift[p].norm();
+    if (!s.is_sphere()) m += s.radius * (1.01 * dt * state.w[p].norm() + state.turn[p].norm());
+    out.motion[static_cast<std::size_t>(p)] = m;
+  }
+}
 
 ForceCounters compute_pair_forces(const Model& model, State& state, const Predicted& pred, PairType type,
                                   const std::vector<int>* indices, PairForces& out) {

@@ -82,6 +82,14 @@ struct PairForces {
   // (dt^2/2).
   std::vector<Vec3> f_drift;
   std::vector<unsigned char> state;        // PairState
+  // Per particle, [n] (bound_motion): how far any point of its surface can move in the coming
+  // step, dt (|v| + 1.01 |w| r) plus the missed drift of the last one (State::shift, turn), with
+  // r the bounding radius; a sphere's rotation does not move its surface. Spheroid pairs keep a
+  // lower bound on the distance between their surfaces (Pair::gap) and are evaluated again only
+  // once the two bodies' motions may have used it up (conservative advancement, as in continuous
+  // collision detection). 1.01: the change of w within a free rotation, which keeps |L| and the
+  // energy.
+  std::vector<double> motion;
   void resize(std::size_t n);
   // The branch vector of body i (is_j false) or j of pair k (not apart); `body` its species.
   Vec3 branch(std::size_t k, bool is_j, const Species& body) const {
@@ -137,8 +145,10 @@ struct ForceCounters {
   double wall_power = 0.0;      // sum over contacts with fixed bodies of F_i . (wall velocity at the point)
 };
 
+// Fills out.motion for the coming step; pairs with a spheroid need it (compute_pair_forces).
+void bound_motion(const Model& model, const State& state, PairForces& out);
 // Evaluate the pairs of one type (in parallel), or every pair when `indices` is null (all of
-// them of that type); updates each pair's history (xi, f_prev, in_contact, warm start).
+// them of that type); updates each pair's history (xi, f_prev, in_contact, warm start, gap).
 ForceCounters compute_pair_forces(const Model& model, State& state, const Predicted& pred, PairType type,
                                   const std::vector<int>* indices, PairForces& out);
 // Sum pair results per bulk particle (deterministic order, independent of thread count), and make

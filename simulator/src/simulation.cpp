@@ -69,6 +69,10 @@ void Simulation::evaluate_forces(const Displacements* moved, const std::function
       classes_.build(model_, state_);
       classes_.list_build = counters_.list_builds;
     }
+    {
+      ScopedTimer t(times_, contact_timer(PairType::SphereSpheroid));
+      bound_motion(model_, state_, pair_forces_);
+    }
     for (int k = 0; k < kPairTypeCount; ++k) {
       const PairType type = static_cast<PairType>(k);
       ScopedTimer t(times_, contact_timer(type));
