@@ -147,9 +147,31 @@ double fallback_root(const Pair& P, Vec3& x, int& iters) {
   return t;
 }
 
-// R diag(d) R^T, with d the squared semi-axes (M^-1) or their inverses (M).
-Mat3 shape_matrix(const Eigen::Matrix3d& rot, const Vec3& d) { return rot * d.asDiagonal() * rot.transpose(); }
-Vec3 squared_axes(const ShapeDesc& s) { return Vec3(s.a * s.a, s.b * s.b, s.c * s.c); }
+// M = R diag(1/a^2, 1/b^2, 1/c^2) R^T and M^-1 = R diag(a^2, b^2, c^2) R^T for a body of pose p.
+// A spheroid (b = c, symmetric about body x) needs only its axis u = R e_x:
+// M = b^-2 1 + (a^-2 - b^-2) u u^T, M^-1 = b^2 1 + (a^2 - b^2) u u^T (no rotation matrix).
+struct ShapeMatrices {
+  Mat3 m, inv;
+};
+ShapeMatrices shape_matrices(const ShapeDesc& s, const Eigen::Quaterniond& q) {
+  ShapeMatrices out;
+  if (s.b == s.c) {
+    const double w = q.w(), x = q.x(), y = q.y(), z = q.z();
+    const Vec3 u(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y));
+    const Mat3 uu = u * u.transpose();
+    const double a2 = s.a * s.a, b2 = s.b * s.b;
+    out.m = (1.0 / a2 - 1.0 / b2) * uu;
+    out.m.diagonal().array() += 1.0 / b2;
+    out.inv = (a2 - b2) * uu;
+    out.inv.diagonal().array() += b2;
+    return out;
+  }
+  const Mat3 rot = q.toRotationMatrix();
+  const Vec3 d(s.a * s.a, s.b * s.b, s.c * s.c);
+  out.m = rot * d.cwiseInverse().asDiagonal() * rot.transpose();
+  out.inv = rot * d.asDiagonal() * rot.transpose();
+  return out;
+}
 
 // delta, n, p from the midway point x (relative to c_A).
 ContactGeometry geometry_at(const Pair& P, const Vec3& x, const Vec3& ca, const Mat3& inv_a,
@@ -173,10 +195,10 @@ EllipsoidPairContact ellipsoid_ellipsoid(const ShapeDesc& ea, const Pose& pa, co
                                          EllipsoidPairStats* stats, const SolverSettings& solver) {
   require_ellipsoid(ea);
   require_ellipsoid(eb);
-  const Mat3 ra = pa.q.toRotationMatrix(), rb = pb.q.toRotationMatrix();
-  Pair P{shape_matrix(ra, squared_axes(ea).cwiseInverse()), shape_matrix(rb, squared_axes(eb).cwiseInverse()), pb.x - pa.x,
-         std::max(ea.bounding_radius(), eb.bounding_radius())};
-  const Mat3 inv_a = shape_matrix(ra, squared_axes(ea)), inv_b = shape_matrix(rb, squared_axes(eb));
+  const ShapeMatrices sa = shape_matrices(ea, pa.q), sb = shape_matrices(eb, pb.q);
+  Pair P{sa.m, sb.m, pb.x - pa.x, std::max(ea.bounding_radius(), eb.bounding_radius())};
+  const Mat3& inv_a = sa.inv;
+  const Mat3& inv_b = sb.inv;
   EllipsoidPairContact out;
   if (P.cb.squaredNorm() == 0.0) {  // coincident centres: every direction is as good
     out.midway = pa.x;
