@@ -202,6 +202,116 @@ EllipsoidPoint closest_point_on_ellipsoid(const Vec3& semi_axes, const Vec3& y, 
   return out;
 }
 
+void SpheroidPoints::solve() {
+  const int m = n;
+  // The axial and radial coordinates, and the two-term problem of closest_sorted(): the larger
+  // semi-axis `big` with its coordinate Y0, the smaller `small` (e_m) with Y1; in the units of
+  // solve_multiplier, c0, c1, d0 (d1 = 0) and the bracket.
+#pragma omp simd
+  for (int l = 0; l < m; ++l) {
+    const double z = y[0][l] * u[0][l] + y[1][l] * u[1][l] + y[2][l] * u[2][l];
+    double px = y[0][l] - z * u[0][l], py = y[1][l] - z * u[1][l], pz = y[2][l] - z * u[2][l];
+    // Once more (Gram-Schmidt twice): where P is near the rounding of y, p is not yet across u.
+    const double pu = px * u[0][l] + py * u[1][l] + pz * u[2][l];
+    px -= pu * u[0][l], py -= pu * u[1][l], pz -= pu * u[2][l];
+    const double P = std::sqrt(px * px + py * py + pz * pz), Z = std::abs(z);
+    const bool prolate = a[l] >= b[l];
+    const double big = prolate ? a[l] : b[l], small = prolate ? b[l] : a[l];
+    const double Y0 = prolate ? Z : P, Y1 = prolate ? P : Z;
+    const double inv_em2 = 1.0 / (small * small);
+    const double c0 = big * Y0 * inv_em2, c1 = Y1 / small;
+    const double d0 = (big - small) * (big + small) * inv_em2;
+    const double g = (Y0 / big) * (Y0 / big) + c1 * c1 - 1.0;
+    double lo = std::max(std::max(c0 - d0, c1), 0.0);
+    double hi = std::sqrt(c0 * c0 + c1 * c1);
+    hi = g < 0.0 ? std::min(hi, 1.0) : hi;
+    lo = g < 0.0 ? lo : std::max(lo, 1.0);
+    hi = lo > hi ? lo : hi;
+    lo *= 1.0 - 8.0 * kEps;
+    hi *= 1.0 + 8.0 * kEps;
+    const double guess = warm_t[l] / (small * small) + 1.0;
+    z_[l] = z, p_[0][l] = px, p_[1][l] = py, p_[2][l] = pz, y0_[l] = Y0, y1_[l] = Y1;
+    big_[l] = big, small_[l] = small, prolate_[l] = prolate;
+    c0_[l] = c0, c1_[l] = c1, d0_[l] = d0, lo_[l] = lo, hi_[l] = hi, em2_[l] = small * small;
+    u_[l] = (guess > lo) & (guess < hi) ? guess : lo;
+    // The smallest axis' coordinate > 0 (and finite): the regular case of closest_sorted().
+    const bool regular = (Y1 > 1e-100 * big) & (Y1 < std::numeric_limits<double>::infinity()) & (P < 1e300);
+    regular_[l] = regular;
+    active_[l] = regular & (g != 0.0);  // g = 0: on the surface, t = 0 (u = 1)
+    u_[l] = g == 0.0 ? 1.0 : u_[l];
+    iterations[l] = 0, safeguard_steps[l] = 0;
+  }
+  // solve_multiplier()'s iteration, one step for every lane still going per sweep.
+  for (int it = 0; it < kMaxIterations; ++it) {
+    std::int64_t any = 0;
+#pragma omp simd reduction(| : any)
+    for (int l = 0; l < m; ++l) {
+      const double uu = u_[l];
+      const double inv0 = 1.0 / (uu + d0_[l]), inv1 = 1.0 / uu;
+      const double w0 = c0_[l] * inv0, w1 = c1_[l] * inv1;
+      const double q2 = w0 * w0 + w1 * w1, s3 = w0 * w0 * inv0 + w1 * w1 * inv1;
+      const double lo = q2 > 1.0 ? uu : lo_[l], hi = q2 < 1.0 ? uu : hi_[l];
+      const bool exact = q2 == 1.0;
+      const double step = q2 * (std::sqrt(q2) - 1.0) / s3;
+      const bool converged = std::abs(step) <= kStepTol * uu;
+      double next = uu + step;
+      const bool outside = !((next > lo) & (next < hi));
+      next = outside ? 0.5 * (lo + hi) : next;
+      const bool collapsed = hi - lo <= 4.0 * kEps * uu;
+      const double new_u = exact ? uu : (converged ? uu + step : next);
+      const bool act = active_[l] != 0;
+      u_[l] = act ? new_u : uu;
+      lo_[l] = act ? lo : lo_[l];
+      hi_[l] = act ? hi : hi_[l];
+      iterations[l] += act ? 1 : 0;
+      safeguard_steps[l] += act & !exact & !converged & outside ? 1 : 0;
+      const bool still = act & !exact & !converged & !collapsed;
+      active_[l] = still;
+      any |= still;
+    }
+    if (!any) break;
+  }
+  // The point, the normal and the distance (closest_point_on_ellipsoid's last lines), back in
+  // the world frame: q = sign(z) x_z u + x_P p / P.
+#pragma omp simd
+  for (int l = 0; l < m; ++l) {
+    capped[l] = active_[l];
+    const double uu = u_[l], big = big_[l], small = small_[l];
+    const double w0 = c0_[l] / (uu + d0_[l]), w1 = c1_[l] / uu;
+    const double g0 = w0 / big, g1 = w1 / small;
+    const double inv_g = 1.0 / std::sqrt(g0 * g0 + g1 * g1);
+    const double n0 = g0 * inv_g, n1 = g1 * inv_g, x0 = big * w0, x1 = small * w1;
+    const double Y0 = y0_[l], Y1 = y1_[l];
+    d[l] = (Y0 - x0) * n0 + (Y1 - x1) * n1;
+    t[l] = (uu - 1.0) * em2_[l];
+    const bool prolate = prolate_[l] != 0;
+    const double sz = z_[l] < 0.0 ? -1.0 : 1.0;
+    const double xz = sz * (prolate ? x0 : x1), xp = prolate ? x1 : x0;
+    const double nz = sz * (prolate ? n0 : n1), np = prolate ? n1 : n0;
+    const double P = prolate ? Y1 : Y0;
+    const double inv_p = P > 0.0 ? 1.0 / P : 0.0;  // P = 0 only where x_P = n_P = 0
+    for (int k = 0; k < 3; ++k) {
+      q[k][l] = xz * u[k][l] + xp * inv_p * p_[k][l];
+      n_out[k][l] = nz * u[k][l] + np * inv_p * p_[k][l];
+    }
+  }
+  // The rest, one by one, in the frame (u, e1, e2), e1 along the radial direction (any unit vector
+  // across u where P = 0).
+  for (int l = 0; l < m; ++l) {
+    if (regular_[l]) continue;
+    const Vec3 axis(u[0][l], u[1][l], u[2][l]), p(p_[0][l], p_[1][l], p_[2][l]);
+    const double P = p.norm();
+    Vec3 e1 = P > 0.0 ? Vec3(p / P) : axis.unitOrthogonal();
+    const Vec3 e2 = axis.cross(e1);
+    const EllipsoidPoint cp = closest_point_on_ellipsoid(Vec3(a[l], b[l], b[l]), Vec3(z_[l], P > 0.0 ? P : 0.0, 0.0),
+                                                         warm_t[l]);
+    const Vec3 qw = cp.q[0] * axis + cp.q[1] * e1 + cp.q[2] * e2, nw = cp.n_out[0] * axis + cp.n_out[1] * e1 + cp.n_out[2] * e2;
+    for (int k = 0; k < 3; ++k) q[k][l] = qw[k], n_out[k][l] = nw[k];
+    d[l] = cp.d, t[l] = cp.t;
+    iterations[l] = cp.iterations, safeguard_steps[l] = cp.safeguard_steps, capped[l] = cp.capped ? 1 : 0;
+  }
+}
+
 ContactGeometry sphere_ellipsoid(const Vec3& sphere_centre, double r, const ShapeDesc& e,
                                  const Pose& pe, KernelStats* stats, double* t) {
   require_ellipsoid(e);

@@ -65,6 +65,52 @@ struct KernelStats {
   }
 };
 
+// The closest points of many points on spheroids (b = c, symmetric about body x), found
+// together: the drum's sphere-spheroid pass stages its pairs here and solves them at once. A
+// spheroid's closest point lies in the plane of its axis u and the point, so with the axial and
+// radial coordinates z = u . y and P = |y - z u| it is the closest point on the ellipse of
+// semi-axes a (along u) and b to (|z|, P): closest_point_on_ellipsoid's root find with two terms,
+// run in SIMD lanes over the batch with the same variables, bracket and stopping rule. A point
+// in a plane of symmetry (the smallest axis' coordinate 0: where the closest point may leave the
+// plane, Eberly's case analysis) goes to closest_point_on_ellipsoid itself. Results agree with
+// closest_point_on_ellipsoid to rounding (the two equal axes make one term, not two).
+struct SpheroidPoints {
+  static constexpr int kCapacity = 128;
+  int n = 0;
+  // In, per point (add()): y, the point relative to the spheroid's centre, and the axis u, both
+  // in the world frame; the semi-axes along and across u; a guess of the multiplier t (NaN: none).
+  alignas(64) double y[3][kCapacity], u[3][kCapacity], a[kCapacity], b[kCapacity], warm_t[kCapacity];
+  // Out (solve()): the closest surface point (relative to the centre) and the outward unit normal
+  // there, world frame; the signed distance (> 0 outside); the multiplier; the root finder's
+  // iterations, bisection steps and whether it stopped at its cap (EllipsoidPoint).
+  alignas(64) double q[3][kCapacity], n_out[3][kCapacity], d[kCapacity], t[kCapacity];
+  // (8-byte counts and flags, like the doubles: g++ vectorises the lanes only then)
+  alignas(64) std::int64_t iterations[kCapacity], safeguard_steps[kCapacity], capped[kCapacity];
+
+  // Appends a point; returns its slot. At most kCapacity before clear().
+  int add(const Vec3& y_world, const Vec3& axis, double semi_a, double semi_b, double guess_t) {
+    const int l = n++;
+    for (int k = 0; k < 3; ++k) y[k][l] = y_world[k], u[k][l] = axis[k];
+    a[l] = semi_a, b[l] = semi_b, warm_t[l] = guess_t;
+    return l;
+  }
+  void solve();  // fills the outputs of slots [0, n)
+  void clear() { n = 0; }
+
+ private:
+  // Working values of the lanes (the two-term root find, as in the .cpp).
+  alignas(64) double z_[kCapacity], p_[3][kCapacity], big_[kCapacity], small_[kCapacity], c0_[kCapacity],
+      c1_[kCapacity], d0_[kCapacity], lo_[kCapacity], hi_[kCapacity], u_[kCapacity], em2_[kCapacity], y0_[kCapacity],
+      y1_[kCapacity];
+  alignas(64) std::int64_t prolate_[kCapacity], regular_[kCapacity], active_[kCapacity];
+};
+
+// A spheroid's symmetry axis in the world frame, q * (1, 0, 0).
+inline Vec3 spheroid_axis(const Eigen::Quaterniond& q) {
+  const double w = q.w(), x = q.x(), y = q.y(), z = q.z();
+  return Vec3(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y));
+}
+
 // A = sphere (centre s, radius r), B = ellipsoid: n points from the sphere to the ellipsoid.
 // `t` (optional): in, the warm start of closest_point_on_ellipsoid (NaN: none); out, its t.
 ContactGeometry sphere_ellipsoid(const Vec3& sphere_centre, double r, const ShapeDesc& e,

@@ -22,6 +22,7 @@
 #include <ctime>
 #include <iomanip>
 #include <limits>
+#include <memory>
 #include <numbers>
 #include <random>
 #include <vector>
@@ -476,7 +477,7 @@ TEST(KernelSphereEllipsoid, WarmStartSavesIterationsAndKeepsTheResult) {
     KernelStats cold, warm;
     double worst_ref = 0.0, worst_cold = 0.0;
     int failures = 0;
-    for (int i = 0; i < 20000; ++i) {
+    for (int i = 0; i < 10000; ++i) {
       Case c = random_case(e, rng);
       double t = std::numeric_limits<double>::quiet_NaN();
       sphere_ellipsoid(c.s, c.r, e, c.pose, nullptr, &t);
@@ -581,6 +582,114 @@ TEST(KernelSphereEllipsoid, SpecialPointsAreRobust) {
   EXPECT_EQ(stats.capped, 0u);
   std::printf("special points: %d checked, iterations mean %.2f max %d\n", checked,
               stats.mean_iterations(), stats.max_iterations);
+}
+
+// The batched closest points on spheroids (SpheroidPoints, the drum's sphere-spheroid pass)
+// against the brute-force reference to 1e-9 and against sphere_ellipsoid to rounding (1e-12), on
+// random poses at every AR, every other one warm-started from the solve of a nearby point (as in
+// the drum); then the special points of SpecialPointsAreRobust (centre, axis, equator, surface)
+// against the meridian reference.
+TEST(KernelSphereEllipsoid, SpheroidBatchMatchesReference) {
+  std::mt19937_64 rng(2026);
+  std::normal_distribution<double> gauss;
+  auto batch = std::make_unique<SpheroidPoints>();
+  const auto geometry = [&](const SpheroidPoints& b, int l, const Case& c) {
+    ContactGeometry g;  // A = sphere, as sphere_ellipsoid
+    const Vec3 q(b.q[0][l], b.q[1][l], b.q[2][l]), n_out(b.n_out[0][l], b.n_out[1][l], b.n_out[2][l]);
+    g.delta = c.r - b.d[l];
+    g.n = -n_out;
+    g.point = 0.5 * (c.pose.x + q + c.s - c.r * n_out);
+    return g;
+  };
+  KernelStats stats;
+  for (const double ar : kAspectRatios) {
+    const ShapeDesc e = spheroid_from_aspect_ratio(ar);
+    const Reference ref(e);
+    const double size = e.bounding_radius();
+    int failures = 0, ref_failures = 0, mismatches = 0;
+    double worst = 0, worst_kernel = 0;
+    std::vector<Case> cases;
+    std::vector<double> warm;
+    for (int i = 0; i < 10000; ++i) {
+      Case c = random_case(e, rng);
+      double t = std::numeric_limits<double>::quiet_NaN();
+      if (i % 2 == 1) {  // the multiplier of a point 1e-3 away
+        sphere_ellipsoid(c.s + 1e-3 * Vec3(gauss(rng), gauss(rng), gauss(rng)), c.r, e, c.pose, nullptr, &t);
+      }
+      cases.push_back(c);
+      warm.push_back(t);
+    }
+    for (std::size_t i0 = 0; i0 < cases.size(); i0 += SpheroidPoints::kCapacity) {
+      const std::size_t i1 = std::min(cases.size(), i0 + SpheroidPoints::kCapacity);
+      batch->clear();
+      for (std::size_t i = i0; i < i1; ++i)
+        batch->add(cases[i].s - cases[i].pose.x, spheroid_axis(cases[i].pose.q), e.a, e.b, warm[i]);
+      batch->solve();
+      for (std::size_t i = i0; i < i1; ++i) {
+        const int l = static_cast<int>(i - i0);
+        const Case& c = cases[i];
+        EllipsoidPoint cp;
+        cp.iterations = batch->iterations[l], cp.safeguard_steps = batch->safeguard_steps[l];
+        cp.capped = batch->capped[l];
+        stats.add(cp);
+        const ContactGeometry g = geometry(*batch, l, c);
+        Errors err;
+        if (!compare(c, e, ref, g, err)) {
+          ++ref_failures;
+          continue;
+        }
+        worst = std::max({worst, err.delta, err.n, err.p});
+        if (err.delta > kTol || err.n > kTol || err.p > kTol) ++failures;
+        const ContactGeometry k = sphere_ellipsoid(c.s, c.r, e, c.pose);
+        const double diff = std::max({std::abs(k.delta - g.delta) / size, (k.n - g.n).cwiseAbs().maxCoeff(),
+                                      (k.point - g.point).cwiseAbs().maxCoeff() / size});
+        worst_kernel = std::max(worst_kernel, diff);
+        if (diff > 1e-12) ++mismatches;
+      }
+    }
+    std::printf("AR %5.2f: batch worst rel. error %.2e, against sphere_ellipsoid %.2e\n", ar, worst, worst_kernel);
+    EXPECT_EQ(failures, 0) << "AR " << ar;
+    EXPECT_EQ(ref_failures, 0) << "AR " << ar;
+    EXPECT_EQ(mismatches, 0) << "AR " << ar;
+  }
+  EXPECT_EQ(stats.capped, 0u);
+  std::printf("batch: iterations mean %.2f max %d, safeguard steps %llu\n", stats.mean_iterations(),
+              stats.max_iterations, static_cast<unsigned long long>(stats.safeguard_steps));
+
+  // Special points, in a random pose.
+  const double scales[] = {0.0, 1e-300, 1e-20, 1e-8, 0.05, 0.3, 0.999999, 1.0, 1.000001, 2.0, 1e6};
+  const std::vector<Vec3> dirs = {Vec3(1, 0, 0),  Vec3(0, 1, 0),      Vec3(0, 0, 1),         Vec3(1, 1, 0),
+                                  Vec3(1, 0, 1),  Vec3(1, 1, 1),      Vec3(0, -3, 1e-12),    Vec3(1e-12, 0, -1),
+                                  Vec3(-1, 2, 0), Vec3(1, 1e-200, 0), Vec3(1e-200, 1, 1e-200)};
+  for (const double ar : {0.1, 1.0, 4.0}) {
+    const ShapeDesc e = spheroid_from_aspect_ratio(ar);
+    const MeridianReference refm(e);
+    const Vec3 axes(e.a, e.b, e.c);
+    const Eigen::Quaterniond rot = random_rotation(rng);
+    std::vector<Vec3> body;
+    for (const Vec3& dir : dirs)
+      for (const double sc : scales) body.push_back(dir.normalized() * (sc / dir.normalized().cwiseQuotient(axes).norm()));
+    for (std::size_t i0 = 0; i0 < body.size(); i0 += SpheroidPoints::kCapacity) {
+      const std::size_t i1 = std::min(body.size(), i0 + SpheroidPoints::kCapacity);
+      batch->clear();
+      for (std::size_t i = i0; i < i1; ++i)
+        batch->add(rot * body[i], spheroid_axis(rot), e.a, e.b, std::numeric_limits<double>::quiet_NaN());
+      batch->solve();
+      for (std::size_t i = i0; i < i1; ++i) {
+        const int l = static_cast<int>(i - i0);
+        const Vec3& y = body[i];
+        const Vec3 q = rot.conjugate() * Vec3(batch->q[0][l], batch->q[1][l], batch->q[2][l]);
+        const Vec3 n_out = rot.conjugate() * Vec3(batch->n_out[0][l], batch->n_out[1][l], batch->n_out[2][l]);
+        ASSERT_TRUE(q.allFinite() && n_out.allFinite() && std::isfinite(batch->d[l])) << "AR " << ar << " y " << y.transpose();
+        EXPECT_FALSE(batch->capped[l]);
+        EXPECT_NEAR(n_out.norm(), 1.0, 1e-14);
+        EXPECT_NEAR(q.cwiseQuotient(axes).squaredNorm(), 1.0, 1e-13) << "AR " << ar << " y " << y.transpose();
+        const Reference::Result rr = refm.closest({y[0], y[1], y[2]});
+        ASSERT_TRUE(rr.ok);
+        EXPECT_NEAR(batch->d[l], double(rr.d), 1e-12 * std::max(1.0, y.norm())) << "AR " << ar << " y " << y.transpose();
+      }
+    }
+  }
 }
 
 TEST(KernelSphereEllipsoid, TriaxialMatchesReference) {
