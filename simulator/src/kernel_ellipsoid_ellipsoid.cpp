@@ -156,8 +156,7 @@ struct ShapeMatrices {
 ShapeMatrices shape_matrices(const ShapeDesc& s, const Eigen::Quaterniond& q) {
   ShapeMatrices out;
   if (s.b == s.c) {
-    const double w = q.w(), x = q.x(), y = q.y(), z = q.z();
-    const Vec3 u(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y));
+    const Vec3 u = spheroid_axis(q);
     const Mat3 uu = u * u.transpose();
     const double a2 = s.a * s.a, b2 = s.b * s.b;
     out.m = (1.0 / a2 - 1.0 / b2) * uu;
@@ -244,6 +243,155 @@ EllipsoidPairContact ellipsoid_ellipsoid(const ShapeDesc& ea, const Pose& pa, co
   }
   if (stats) stats->add(out);
   return out;
+}
+
+namespace {
+
+// Lane helpers for SpheroidPairs: a symmetric 3 x 3 matrix by its six entries (named, not an
+// array: g++ vectorises the lane loops only without arrays in them).
+struct Sym {
+  double xx, yx, yy, zx, zy, zz;
+};
+inline void times(const Sym& m, double v0, double v1, double v2, double& o0, double& o1, double& o2) {
+  o0 = m.xx * v0 + m.yx * v1 + m.zx * v2;
+  o1 = m.yx * v0 + m.yy * v1 + m.zy * v2;
+  o2 = m.zx * v0 + m.zy * v1 + m.zz * v2;
+}
+inline Sym axis_matrix(double s, double c, double u0, double u1, double u2) {  // s 1 + c u u^T
+  return Sym{s + c * u0 * u0, c * u1 * u0, s + c * u1 * u1, c * u2 * u0, c * u2 * u1, s + c * u2 * u2};
+}
+inline Sym load(const double (&m)[6][SpheroidPairs::kCapacity], int l) {
+  return Sym{m[0][l], m[1][l], m[2][l], m[3][l], m[4][l], m[5][l]};
+}
+inline void store(const Sym& s, double (&m)[6][SpheroidPairs::kCapacity], int l) {
+  m[0][l] = s.xx, m[1][l] = s.yx, m[2][l] = s.yy, m[3][l] = s.zx, m[4][l] = s.zy, m[5][l] = s.zz;
+}
+
+}  // namespace
+
+void SpheroidPairs::solve() {
+  const int m = n;
+  const double tol = solver.tolerance;
+  // Shape matrices, the least-squares multiplier at the warm start (multiplier_at) and the first
+  // evaluation (newton()'s).
+#pragma omp simd
+  for (int l = 0; l < m; ++l) {
+    const double aa2 = a_a[l] * a_a[l], ba2 = b_a[l] * b_a[l], ab2 = a_b[l] * a_b[l], bb2 = b_b[l] * b_b[l];
+    const Sym MA = axis_matrix(1.0 / ba2, 1.0 / aa2 - 1.0 / ba2, ua[0][l], ua[1][l], ua[2][l]);
+    const Sym MB = axis_matrix(1.0 / bb2, 1.0 / ab2 - 1.0 / bb2, ub[0][l], ub[1][l], ub[2][l]);
+    store(MA, ma_, l);
+    store(MB, mb_, l);
+    store(axis_matrix(ba2, aa2 - ba2, ua[0][l], ua[1][l], ua[2][l]), ia_, l);
+    store(axis_matrix(bb2, ab2 - bb2, ub[0][l], ub[1][l], ub[2][l]), ib_, l);
+    const double aa = a_a[l], ba = b_a[l], ab = a_b[l], bb = b_b[l];
+    const double len_a = aa > ba ? aa : ba, len_b = ab > bb ? ab : bb;  // (not std::max of references)
+    len_[l] = len_a > len_b ? len_a : len_b;
+    const double x0 = x[0][l], x1 = x[1][l], x2 = x[2][l];
+    const double d0 = x0 - cb[0][l], d1 = x1 - cb[1][l], d2 = x2 - cb[2][l];
+    double mx0, mx1, mx2, md0, md1, md2;
+    times(MA, x0, x1, x2, mx0, mx1, mx2);
+    times(MB, d0, d1, d2, md0, md1, md2);
+    const double fa = x0 * mx0 + x1 * mx1 + x2 * mx2 - 1.0, fb = d0 * md0 + d1 * md1 + d2 * md2 - 1.0;
+    const double ga0 = 2.0 * mx0, ga1 = 2.0 * mx1, ga2 = 2.0 * mx2, gb0 = 2.0 * md0, gb1 = 2.0 * md1, gb2 = 2.0 * md2;
+    const double gb_sq = gb0 * gb0 + gb1 * gb1 + gb2 * gb2;
+    const double lam = -(ga0 * gb0 + ga1 * gb1 + ga2 * gb2) / gb_sq;
+    const double r0 = ga0 + lam * gb0, r1 = ga1 + lam * gb1, r2 = ga2 + lam * gb2, rr = fa - fb;
+    lam_[l] = lam;
+    ga_[0][l] = ga0, ga_[1][l] = ga1, ga_[2][l] = ga2, gb_[0][l] = gb0, gb_[1][l] = gb1, gb_[2][l] = gb2;
+    fa_[l] = fa, fb_[l] = fb;
+    phi_[l] = len_[l] * len_[l] * (r0 * r0 + r1 * r1 + r2 * r2) + rr * rr;
+    const double cb2 = cb[0][l] * cb[0][l] + cb[1][l] * cb[1][l] + cb[2][l] * cb[2][l];
+    // (lambda <= 0 or not finite, coincident centres: ellipsoid_ellipsoid's own ways out)
+    const bool fine = (gb_sq > 0.0) & (lam > 0.0) & (lam < std::numeric_limits<double>::infinity()) & (cb2 > 0.0);
+    scalar[l] = fine ? 0 : 1;
+    active_[l] = fine ? 1 : 0;
+    iterations[l] = 0;
+  }
+  // newton()'s iterations while full steps are taken.
+  for (int it = 0; it < solver.max_iterations; ++it) {
+    std::int64_t any = 0;
+#pragma omp simd reduction(| : any)
+    for (int l = 0; l < m; ++l) {
+      const double lam = lam_[l];
+      const Sym MA = load(ma_, l), MB = load(mb_, l);
+      // newton_step(): H = 2 (M_A + lambda M_B), inverted by its adjugate
+      const Sym H{2.0 * (MA.xx + lam * MB.xx), 2.0 * (MA.yx + lam * MB.yx), 2.0 * (MA.yy + lam * MB.yy),
+                  2.0 * (MA.zx + lam * MB.zx), 2.0 * (MA.zy + lam * MB.zy), 2.0 * (MA.zz + lam * MB.zz)};
+      const double c00 = H.yy * H.zz - H.zy * H.zy, c10 = H.zy * H.zx - H.yx * H.zz, c20 = H.yx * H.zy - H.yy * H.zx;
+      const double c11 = H.xx * H.zz - H.zx * H.zx, c21 = H.yx * H.zx - H.xx * H.zy, c22 = H.xx * H.yy - H.yx * H.yx;
+      const double inv_det = 1.0 / (H.xx * c00 + H.yx * c10 + H.zx * c20);
+      const Sym K{c00 * inv_det, c10 * inv_det, c11 * inv_det, c20 * inv_det, c21 * inv_det, c22 * inv_det};
+      const double ga0 = ga_[0][l], ga1 = ga_[1][l], ga2 = ga_[2][l], gb0 = gb_[0][l], gb1 = gb_[1][l], gb2 = gb_[2][l];
+      const double r0 = ga0 + lam * gb0, r1 = ga1 + lam * gb1, r2 = ga2 + lam * gb2;
+      double hr0, hr1, hr2, hg0, hg1, hg2;
+      times(K, r0, r1, r2, hr0, hr1, hr2);
+      times(K, gb0, gb1, gb2, hg0, hg1, hg2);
+      const double a0 = ga0 - gb0, a1 = ga1 - gb1, a2 = ga2 - gb2;
+      const double dlam = ((fa_[l] - fb_[l]) - (a0 * hr0 + a1 * hr1 + a2 * hr2)) / (a0 * hg0 + a1 * hg1 + a2 * hg2);
+      const double dx0 = -(hr0 + dlam * hg0), dx1 = -(hr1 + dlam * hg1), dx2 = -(hr2 + dlam * hg2);
+      const double big = std::numeric_limits<double>::infinity();
+      const bool finite = (std::abs(dlam) < big) & (std::abs(dx0) < big) & (std::abs(dx1) < big) & (std::abs(dx2) < big);
+      const double dx_norm = std::sqrt(dx0 * dx0 + dx1 * dx1 + dx2 * dx2);
+      const bool converged = (dx_norm <= tol * len_[l]) & (std::abs(dlam) <= tol * lam);
+      // the full step's point and its evaluation (the line search's first trial)
+      const double lt = lam + dlam;
+      const double xt0 = x[0][l] + dx0, xt1 = x[1][l] + dx1, xt2 = x[2][l] + dx2;
+      const double d0 = xt0 - cb[0][l], d1 = xt1 - cb[1][l], d2 = xt2 - cb[2][l];
+      double mx0, mx1, mx2, md0, md1, md2;
+      times(MA, xt0, xt1, xt2, mx0, mx1, mx2);
+      times(MB, d0, d1, d2, md0, md1, md2);
+      const double fa = xt0 * mx0 + xt1 * mx1 + xt2 * mx2 - 1.0, fb = d0 * md0 + d1 * md1 + d2 * md2 - 1.0;
+      const double s0 = 2.0 * mx0 + lt * (2.0 * md0), s1 = 2.0 * mx1 + lt * (2.0 * md1), s2 = 2.0 * mx2 + lt * (2.0 * md2);
+      const double rr = fa - fb;
+      const double phi = len_[l] * len_[l] * (s0 * s0 + s1 * s1 + s2 * s2) + rr * rr;
+      const bool accepted = (lt > 0.0) & (phi < phi_[l]);
+      const bool act = active_[l] != 0;
+      const bool moves = act & finite & (converged | accepted);  // x += dx, lambda += dlambda
+      const bool take_eval = moves & !converged;
+      x[0][l] = moves ? xt0 : x[0][l];
+      x[1][l] = moves ? xt1 : x[1][l];
+      x[2][l] = moves ? xt2 : x[2][l];
+      lam_[l] = moves ? lt : lam;
+      ga_[0][l] = take_eval ? 2.0 * mx0 : ga0, ga_[1][l] = take_eval ? 2.0 * mx1 : ga1, ga_[2][l] = take_eval ? 2.0 * mx2 : ga2;
+      gb_[0][l] = take_eval ? 2.0 * md0 : gb0, gb_[1][l] = take_eval ? 2.0 * md1 : gb1, gb_[2][l] = take_eval ? 2.0 * md2 : gb2;
+      fa_[l] = take_eval ? fa : fa_[l];
+      fb_[l] = take_eval ? fb : fb_[l];
+      phi_[l] = take_eval ? phi : phi_[l];
+      iterations[l] += act ? 1 : 0;
+      // Done: converged with lambda > 0. Stalled (to the scalar kernel): a step not finite, a
+      // full step not accepted, or lambda <= 0 at convergence.
+      const bool stalled = act & ((!finite) | ((!converged) & (!accepted)) | (converged & (!(lt > 0.0))));
+      scalar[l] = stalled ? 1 : scalar[l];
+      const bool still = act & !stalled & !converged;
+      active_[l] = still ? 1 : 0;
+      any |= still ? 1 : 0;
+    }
+    if (!any) break;
+  }
+  // geometry_at(): n from grad F_A, the support points along n.
+#pragma omp simd
+  for (int l = 0; l < m; ++l) {
+    scalar[l] = active_[l] != 0 ? 1 : scalar[l];  // the cap: ellipsoid_ellipsoid's fallback
+    const Sym MA = load(ma_, l), IA = load(ia_, l), IB = load(ib_, l);
+    double g0, g1, g2;
+    times(MA, x[0][l], x[1][l], x[2][l], g0, g1, g2);
+    const double inv_gn = 1.0 / std::sqrt(g0 * g0 + g1 * g1 + g2 * g2);
+    const double n0 = g0 * inv_gn, n1 = g1 * inv_gn, n2 = g2 * inv_gn;
+    double va0, va1, va2, vb0, vb1, vb2;
+    times(IA, n0, n1, n2, va0, va1, va2);
+    times(IB, n0, n1, n2, vb0, vb1, vb2);
+    const double ha = std::sqrt(n0 * va0 + n1 * va1 + n2 * va2), hb = std::sqrt(n0 * vb0 + n1 * vb1 + n2 * vb2);
+    const double dl = ha + hb - (cb[0][l] * n0 + cb[1][l] * n1 + cb[2][l] * n2);
+    const double p0 = 0.5 * (va0 / ha + cb[0][l] - vb0 / hb), p1 = 0.5 * (va1 / ha + cb[1][l] - vb1 / hb),
+                 p2 = 0.5 * (va2 / ha + cb[2][l] - vb2 / hb);
+    delta[l] = dl;
+    normal[0][l] = n0, normal[1][l] = n1, normal[2][l] = n2;
+    point[0][l] = p0, point[1][l] = p1, point[2][l] = p2;
+    const double big = std::numeric_limits<double>::infinity();
+    const bool finite = (std::abs(dl) < big) & (std::abs(p0) < big) & (std::abs(p1) < big) & (std::abs(p2) < big) &
+                        (inv_gn < big);
+    scalar[l] = finite ? scalar[l] : 1;
+  }
 }
 
 double ellipsoids_gap_bound(const ShapeDesc& ea, const Pose& pa, const ShapeDesc& eb, const Pose& pb) {

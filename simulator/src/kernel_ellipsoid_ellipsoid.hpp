@@ -67,6 +67,46 @@ EllipsoidPairContact ellipsoid_ellipsoid(const ShapeDesc& ea, const Pose& pa, co
                                          EllipsoidPairStats* stats = nullptr,
                                          const SolverSettings& solver = SolverSettings{});
 
+// The midway points of many pairs of spheroids (b = c, symmetric about body x), found together:
+// the drum's spheroid-spheroid pass stages its warm-started pairs here. Each lane runs
+// ellipsoid_ellipsoid's Newton iteration from its warm start, with the shape matrices from the
+// axes (b^-2 1 + (a^-2 - b^-2) u u^T), vectorised over the batch, as long as every full step is
+// accepted (the merit decreases, lambda stays > 0); a lane that would need a shorter step, a
+// least-squares multiplier <= 0 or the cap is marked `scalar`, and its caller runs
+// ellipsoid_ellipsoid itself (from the same warm start: the same result as if it had never been
+// staged). Converged lanes agree with ellipsoid_ellipsoid to rounding.
+struct SpheroidPairs {
+  static constexpr int kCapacity = 128;
+  int n = 0;
+  SolverSettings solver;
+  // In (add()): c_B - c_A, the warm start (the previous midway point) relative to c_A, both axes
+  // (world frame) and the semi-axes along and across them.
+  alignas(64) double cb[3][kCapacity], x[3][kCapacity], ua[3][kCapacity], ub[3][kCapacity];
+  alignas(64) double a_a[kCapacity], b_a[kCapacity], a_b[kCapacity], b_b[kCapacity];
+  // Out (solve()), where scalar[l] == 0: overlap, normal (A -> B), contact point relative to c_A;
+  // the midway point relative to c_A is x; Newton's iterations.
+  alignas(64) double delta[kCapacity], normal[3][kCapacity], point[3][kCapacity];
+  alignas(64) std::int64_t iterations[kCapacity], scalar[kCapacity];
+
+  // Appends a pair; returns its slot. At most kCapacity before clear().
+  int add(const Vec3& centre_b, const Vec3& warm, const Vec3& axis_a, double semi_a_a, double semi_b_a,
+          const Vec3& axis_b, double semi_a_b, double semi_b_b) {
+    const int l = n++;
+    for (int k = 0; k < 3; ++k) cb[k][l] = centre_b[k], x[k][l] = warm[k], ua[k][l] = axis_a[k], ub[k][l] = axis_b[k];
+    a_a[l] = semi_a_a, b_a[l] = semi_b_a, a_b[l] = semi_a_b, b_b[l] = semi_b_b;
+    return l;
+  }
+  void solve();  // fills the outputs of slots [0, n)
+  void clear() { n = 0; }
+
+ private:
+  // Working values: the shape matrices (symmetric: xx, yx, yy, zx, zy, zz) and their inverses,
+  // the length scale, lambda and the evaluation at (x, lambda) (ellipsoid_ellipsoid's Eval).
+  alignas(64) double ma_[6][kCapacity], mb_[6][kCapacity], ia_[6][kCapacity], ib_[6][kCapacity], len_[kCapacity],
+      lam_[kCapacity], ga_[3][kCapacity], gb_[3][kCapacity], fa_[kCapacity], fb_[kCapacity], phi_[kCapacity];
+  alignas(64) std::int64_t active_[kCapacity];
+};
+
 // Broad phase: a lower bound on the distance between the two bodies, from the bounding spheres
 // and the separating-axis test of the oriented bounding boxes (15 axes): the largest gap between
 // the two boxes' projections on any of the axes (each axis a unit vector, or, for the nine

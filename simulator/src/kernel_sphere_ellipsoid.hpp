@@ -105,12 +105,6 @@ struct SpheroidPoints {
   alignas(64) std::int64_t prolate_[kCapacity], regular_[kCapacity], active_[kCapacity];
 };
 
-// A spheroid's symmetry axis in the world frame, q * (1, 0, 0).
-inline Vec3 spheroid_axis(const Eigen::Quaterniond& q) {
-  const double w = q.w(), x = q.x(), y = q.y(), z = q.z();
-  return Vec3(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y));
-}
-
 // A = sphere (centre s, radius r), B = ellipsoid: n points from the sphere to the ellipsoid.
 // `t` (optional): in, the warm start of closest_point_on_ellipsoid (NaN: none); out, its t.
 ContactGeometry sphere_ellipsoid(const Vec3& sphere_centre, double r, const ShapeDesc& e,

@@ -6,6 +6,7 @@
 
 #include "chunk_queue.hpp"
 #include "forces.hpp"
+#include "kernel_ellipsoid_ellipsoid.hpp"
 #include "kernel_sphere_ellipsoid.hpp"
 #include "neighbor.hpp"
 #include "rigid_body.hpp"
@@ -17,6 +18,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <type_traits>
 #include <vector>
@@ -59,41 +61,63 @@ inline bool needs_kernel(const State& state, const double* motion, Pair& pr, con
 // may have closed it.
 inline void keep_gap(Pair& pr, const ContactGeometry& g) { pr.gap = g.delta < 0.0 ? -g.delta * (1.0 - 1e-9) : 0.0; }
 
-// The geometry of a sphere pair or a spheroid pair (sphere-spheroid pairs: below), or false if the
-// broad phase finds it apart (only asked for pairs not in contact at the previous step). `d` is
-// x_j - x_i (nearest image), d2 = |d|^2; sphere pairs: dist = |d|.
-template <PairType T>
-bool pair_geometry_at(const State& state, const double* motion, const SolverSettings& solver, Pair& pr,
-                      const Species& si, const Species& sj, const Vec3& d, double d2, double dist,
-                      ContactGeometry& g, KernelCounters& kc) {
-  const int i = pr.i, j = pr.j;
-  if constexpr (T == PairType::SphereSphere) {
-    const double reach = si.radius + sj.radius;
-    if (!pr.in_contact && d2 >= reach * reach) return false;
-    g = sphere_sphere(state.x[i], si.radius, sj.radius, d, dist);
-    return true;
-  } else {
-    if (!needs_kernel(state, motion, pr, si, sj, d, d2)) return false;
-    const Pose a{state.x[i], state.q[i]}, b{state.x[i] + d, state.q[j]};
-    PairCall call;
-    call.solver = solver;
-    // The warm start lives in i's body frame, so it follows i as it moves and turns.
-    const Vec3 warm = a.x + a.q * pr.warm;
-    if (pr.has_warm) call.warm = &warm;
-    g = kernel_spheroid_spheroid(si, a, sj, b, call);
-    pr.warm = a.q.conjugate() * (call.midway - a.x);
-    pr.has_warm = true;
-    kc.add(call);
-    keep_gap(pr, g);
-    return true;
-  }
+// The geometry of a sphere pair, or false if its bounding spheres are apart (only asked for pairs
+// not in contact at the previous step). `d` is x_j - x_i (nearest image), d2 = |d|^2, dist = |d|.
+inline bool sphere_pair_geometry(const State& state, Pair& pr, const Species& si, const Species& sj, const Vec3& d,
+                                 double d2, double dist, ContactGeometry& g) {
+  const double reach = si.radius + sj.radius;
+  if (!pr.in_contact && d2 >= reach * reach) return false;
+  g = sphere_sphere(state.x[pr.i], si.radius, sj.radius, d, dist);
+  return true;
 }
 
-// Sphere-spheroid pairs: the pairs of a chunk whose kernel must run go to a SpheroidPoints batch,
-// solved at once (vectorised); slot[m] is pair m's point there, or kNoKernel, or kGeneral for a
-// spheroid that is not symmetric about its x axis (pair_geometry_at). The warm start is the
-// closest point's multiplier t (pose-independent), kept in Pair::warm.x().
+// Pairs with a spheroid: the pairs of a chunk whose kernel must run are staged in a batch
+// (SpheroidPoints, SpheroidPairs) and solved at once, vectorised; slot[m] is pair m's place
+// there, or kNoKernel (apart), or kGeneral (the kernel itself: a spheroid that is not symmetric
+// about its x axis, a pair without a warm start, or one the batch left to it).
 constexpr int kNoKernel = -1, kGeneral = -2;
+
+// Spheroid-spheroid pairs. The warm start is the last midway point in i's body frame, so it
+// follows i as it moves and turns.
+inline int stage_spheroid_pair(const State& state, const double* motion, Pair& pr, const Species& si,
+                               const Species& sj, const Vec3& d, double d2, SpheroidPairs& pairs) {
+  if (!needs_kernel(state, motion, pr, si, sj, d, d2)) return kNoKernel;
+  if (!pr.has_warm || si.semi_axes.y() != si.semi_axes.z() || sj.semi_axes.y() != sj.semi_axes.z()) return kGeneral;
+  const Eigen::Quaterniond& qi = state.q[pr.i];
+  return pairs.add(d, qi * pr.warm, spheroid_axis(qi), si.semi_axes.x(), si.semi_axes.y(), spheroid_axis(state.q[pr.j]),
+                   sj.semi_axes.x(), sj.semi_axes.y());
+}
+inline ContactGeometry spheroid_pair_general(const State& state, const SolverSettings& solver, Pair& pr,
+                                             const Species& si, const Species& sj, const Vec3& d, KernelCounters& kc) {
+  const Pose a{state.x[pr.i], state.q[pr.i]}, b{state.x[pr.i] + d, state.q[pr.j]};
+  PairCall call;
+  call.solver = solver;
+  const Vec3 warm = a.x + a.q * pr.warm;
+  if (pr.has_warm) call.warm = &warm;
+  const ContactGeometry g = kernel_spheroid_spheroid(si, a, sj, b, call);
+  pr.warm = a.q.conjugate() * (call.midway - a.x);
+  pr.has_warm = true;
+  kc.add(call);
+  keep_gap(pr, g);
+  return g;
+}
+inline ContactGeometry spheroid_pair_geometry(const State& state, Pair& pr, const SpheroidPairs& pairs, int l,
+                                              KernelCounters& kc) {
+  const Vec3& xi = state.x[pr.i];
+  ContactGeometry g;
+  g.delta = pairs.delta[l];
+  g.n = Vec3(pairs.normal[0][l], pairs.normal[1][l], pairs.normal[2][l]);
+  g.point = xi + Vec3(pairs.point[0][l], pairs.point[1][l], pairs.point[2][l]);
+  pr.warm = state.q[pr.i].conjugate() * Vec3(pairs.x[0][l], pairs.x[1][l], pairs.x[2][l]);
+  PairCall call;
+  call.iterations = static_cast<int>(pairs.iterations[l]);
+  kc.add(call);
+  keep_gap(pr, g);
+  return g;
+}
+
+// Sphere-spheroid pairs. The warm start is the closest point's multiplier t (pose-independent),
+// kept in Pair::warm.x().
 inline int stage_sphere_spheroid(const State& state, const double* motion, Pair& pr, const Species& si,
                                  const Species& sj, const Vec3& d, double d2, SpheroidPoints& points) {
   if (!needs_kernel(state, motion, pr, si, sj, d, d2)) return kNoKernel;
@@ -240,8 +264,13 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
     std::size_t chunk = 0;
     std::array<Vec3, kPairChunk> sep;  // the chunk's separations x_j - x_i, their squares and lengths
     std::array<double, kPairChunk> sep2, dist{};  // (dist: sphere pairs only)
-    // sphere-spheroid pairs: the chunk's closest points, solved together
+    // pairs with a spheroid: the chunk's kernels, solved together (spheroid pairs on the heap: 70 kB)
     std::conditional_t<T == PairType::SphereSpheroid, SpheroidPoints, char> points;
+    std::unique_ptr<SpheroidPairs> pairs;
+    if constexpr (T == PairType::SpheroidSpheroid) {
+      pairs.reset(new SpheroidPairs);  // (not make_unique: nothing to zero)
+      pairs->solver = model.solver;
+    }
     std::array<int, kPairChunk> slot;
     while (queue.next(t, chunk)) {
       double elastic_energy = 0.0, wall_power = 0.0;
@@ -263,6 +292,15 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         }
         points.solve();
       }
+      if constexpr (T == PairType::SpheroidSpheroid) {
+        pairs->clear();
+        for (std::size_t m = m0; m < m1; ++m) {
+          Pair& pr = state.pairs[indices ? static_cast<std::size_t>((*indices)[m]) : m];
+          slot[m - m0] = stage_spheroid_pair(state, motion, pr, model.species[state.species[pr.i]],
+                                             model.species[state.species[pr.j]], sep[m - m0], sep2[m - m0], *pairs);
+        }
+        pairs->solve();
+      }
       for (std::size_t m = m0; m < m1; ++m) {
         const std::size_t k = indices ? static_cast<std::size_t>((*indices)[m]) : m;
         Pair& pr = state.pairs[k];
@@ -277,8 +315,12 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
           if (l == kNoKernel) continue;  // neither now nor before
           g = l == kGeneral ? sphere_spheroid_general(state, pr, si, sj, d, kc)
                             : sphere_spheroid_geometry(state, pr, si, sj, d, points, l, kc);
-        } else if (!pair_geometry_at<T>(state, motion, model.solver, pr, si, sj, d, sep2[m - m0], dist[m - m0], g,
-                                        kc)) {
+        } else if constexpr (T == PairType::SpheroidSpheroid) {
+          const int l = slot[m - m0];
+          if (l == kNoKernel) continue;  // neither now nor before
+          g = l == kGeneral || pairs->scalar[l] ? spheroid_pair_general(state, model.solver, pr, si, sj, d, kc)
+                                                : spheroid_pair_geometry(state, pr, *pairs, l, kc);
+        } else if (!sphere_pair_geometry(state, pr, si, sj, d, sep2[m - m0], dist[m - m0], g)) {
           continue;  // neither now nor before
         }
 

@@ -66,4 +66,10 @@ struct Pose {
   Eigen::Quaterniond q = Eigen::Quaterniond::Identity();  // body -> world, unit
 };
 
+// A spheroid's symmetry axis in the world frame, q * (1, 0, 0).
+inline Vec3 spheroid_axis(const Eigen::Quaterniond& q) {
+  const double w = q.w(), x = q.x(), y = q.y(), z = q.z();
+  return Vec3(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y));
+}
+
 }  // namespace tumbler

@@ -19,6 +19,7 @@
 #include <cstdio>
 #include <ctime>
 #include <iomanip>
+#include <memory>
 #include <numbers>
 #include <random>
 #include <vector>
@@ -332,6 +333,72 @@ TEST(KernelEllipsoidEllipsoid, WarmStartSavesIterations) {
 // default solve's contact; a loose tolerance stops Newton earlier, with an overlap error bounded by
 // the quadratic convergence it relies on (error ~ (tolerance L)^2 / L per step) and far below 1e-6
 // of the overlap, and no tighter tolerance than the default changes the result beyond round-off.
+// The batched midway points (SpheroidPairs, the drum's spheroid-spheroid pass), warm-started as
+// in the drum from the solve one small step earlier (and every tenth from the centres' midpoint, a
+// poor start): every lane the batch keeps agrees with the long-double reference to 1e-9 and with
+// ellipsoid_ellipsoid from the same start to rounding (1e-12), with as many iterations; the lanes
+// it leaves to the scalar kernel are the ones whose full Newton steps stall.
+TEST(KernelEllipsoidEllipsoid, SpheroidBatchMatchesReference) {
+  std::mt19937_64 rng(2027);
+  std::normal_distribution<double> gauss;
+  auto batch = std::make_unique<SpheroidPairs>();
+  for (const double ar : kAspectRatios) {
+    const ShapeDesc e = spheroid_from_aspect_ratio(ar);
+    const double L = e.bounding_radius();
+    std::vector<Case> cases;
+    std::vector<Vec3> warm;
+    for (int i = 0; i < 4000; ++i) {
+      Case c = random_case(e, e, rng);
+      const EllipsoidPairContact prev = ellipsoid_ellipsoid(e, c.pa, e, c.pb);
+      c.pb.x += 1e-3 * Vec3(gauss(rng), gauss(rng), gauss(rng));
+      c.pb.q = (c.pb.q * Eigen::Quaterniond(1.0, 5e-4 * gauss(rng), 5e-4 * gauss(rng), 5e-4 * gauss(rng))).normalized();
+      cases.push_back(c);
+      warm.push_back(i % 10 == 9 ? Vec3(0.5 * (c.pa.x + c.pb.x)) : prev.midway);
+    }
+    int failures = 0, mismatches = 0, left = 0, iteration_mismatches = 0;
+    double worst = 0, worst_kernel = 0;
+    for (std::size_t i0 = 0; i0 < cases.size(); i0 += SpheroidPairs::kCapacity) {
+      const std::size_t i1 = std::min(cases.size(), i0 + SpheroidPairs::kCapacity);
+      batch->clear();
+      for (std::size_t i = i0; i < i1; ++i) {
+        const Case& c = cases[i];
+        batch->add(c.pb.x - c.pa.x, warm[i] - c.pa.x, spheroid_axis(c.pa.q), e.a, e.b, spheroid_axis(c.pb.q), e.a, e.b);
+      }
+      batch->solve();
+      for (std::size_t i = i0; i < i1; ++i) {
+        const int l = static_cast<int>(i - i0);
+        const Case& c = cases[i];
+        EllipsoidPairStats stats;
+        const EllipsoidPairContact k = ellipsoid_ellipsoid(e, c.pa, e, c.pb, &warm[i], &stats);
+        if (batch->scalar[l]) {
+          ++left;
+          continue;
+        }
+        EllipsoidPairContact b;
+        b.g.delta = batch->delta[l];
+        b.g.n = Vec3(batch->normal[0][l], batch->normal[1][l], batch->normal[2][l]);
+        b.g.point = c.pa.x + Vec3(batch->point[0][l], batch->point[1][l], batch->point[2][l]);
+        b.midway = c.pa.x + Vec3(batch->x[0][l], batch->x[1][l], batch->x[2][l]);
+        const Errors err = compare(e, e, c, b);
+        worst = std::max({worst, err.delta, err.n, err.p});
+        if (!err.sign_ok || !err.ref_ok || err.delta > kTol || err.n > kTol || err.p > kTol) ++failures;
+        const double diff = std::max({std::abs(k.g.delta - b.g.delta) / L, (k.g.n - b.g.n).cwiseAbs().maxCoeff(),
+                                      (k.g.point - b.g.point).cwiseAbs().maxCoeff() / L,
+                                      (k.midway - b.midway).cwiseAbs().maxCoeff() / L});
+        worst_kernel = std::max(worst_kernel, diff);
+        if (diff > 1e-12) ++mismatches;
+        if (k.used_fallback || k.iterations != batch->iterations[l]) ++iteration_mismatches;
+      }
+    }
+    std::printf("AR %5.2f: batch kept %zu of %zu (poor starts 1 in 10), worst error %.2e, against "
+                "ellipsoid_ellipsoid %.2e\n",
+                ar, cases.size() - static_cast<std::size_t>(left), cases.size(), worst, worst_kernel);
+    EXPECT_EQ(failures, 0) << "AR " << ar;
+    EXPECT_EQ(mismatches, 0) << "AR " << ar;
+    EXPECT_EQ(iteration_mismatches, 0) << "AR " << ar;
+  }
+}
+
 TEST(KernelEllipsoidEllipsoid, SolverSettingsAreHonoured) {
   std::mt19937_64 rng(23);
   for (const double ar : {0.2, 2.5}) {
