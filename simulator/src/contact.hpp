@@ -11,7 +11,7 @@
 // Law: composed of slots (normal spring, normal dashpot, tangential spring with Coulomb limit,
 // tangential dashpot), geometry and relative velocity in, force out; the only history is the
 // tangential spring xi, passed by reference. The elastic normal force is returned apart from the
-// rest because only the rest jumps when a contact opens or closes (see forces.cpp).
+// rest because only the rest jumps when a contact opens or closes (see pair_pass_impl.hpp).
 #pragma once
 
 #include "model.hpp"

@@ -9,8 +9,8 @@
 //    particle with its damping matrix (its own contacts' dashpots, doubled between two free
 //    bodies: a majorant of the bed's), which is stable for any damping and any number of
 //    contacts on a particle (docs/contact-model.md). On the step a contact closes or opens, its
-//    normal dashpot sees the pair's own implicit prediction instead (forces.cpp) and stays out of
-//    the damping matrix;
+//    normal dashpot sees the pair's own implicit prediction instead (pair_pass_impl.hpp) and stays
+//    out of the damping matrix;
 //  * on the step where a contact closes or opens, its force is integrated only over the part of
 //    the step the contact existed (trapezoid over that fraction: the elastic part runs linearly
 //    from 0, the dashpot jumps; the instant from the relative normal motion within the step). The

@@ -330,7 +330,8 @@ void SpheroidPairs::solve() {
       const double dlam = ((fa_[l] - fb_[l]) - (a0 * hr0 + a1 * hr1 + a2 * hr2)) / (a0 * hg0 + a1 * hg1 + a2 * hg2);
       const double dx0 = -(hr0 + dlam * hg0), dx1 = -(hr1 + dlam * hg1), dx2 = -(hr2 + dlam * hg2);
       const double big = std::numeric_limits<double>::infinity();
-      const bool finite = (std::abs(dlam) < big) & (std::abs(dx0) < big) & (std::abs(dx1) < big) & (std::abs(dx2) < big);
+      const bool finite =
+          (std::abs(dlam) < big) & (std::abs(dx0) < big) & (std::abs(dx1) < big) & (std::abs(dx2) < big);
       const double dx_norm = std::sqrt(dx0 * dx0 + dx1 * dx1 + dx2 * dx2);
       const bool converged = (dx_norm <= tol * len_[l]) & (std::abs(dlam) <= tol * lam);
       // the full step's point and its evaluation (the line search's first trial)
@@ -341,7 +342,8 @@ void SpheroidPairs::solve() {
       times(MA, xt0, xt1, xt2, mx0, mx1, mx2);
       times(MB, d0, d1, d2, md0, md1, md2);
       const double fa = xt0 * mx0 + xt1 * mx1 + xt2 * mx2 - 1.0, fb = d0 * md0 + d1 * md1 + d2 * md2 - 1.0;
-      const double s0 = 2.0 * mx0 + lt * (2.0 * md0), s1 = 2.0 * mx1 + lt * (2.0 * md1), s2 = 2.0 * mx2 + lt * (2.0 * md2);
+      const double s0 = 2.0 * mx0 + lt * (2.0 * md0), s1 = 2.0 * mx1 + lt * (2.0 * md1),
+                   s2 = 2.0 * mx2 + lt * (2.0 * md2);
       const double rr = fa - fb;
       const double phi = len_[l] * len_[l] * (s0 * s0 + s1 * s1 + s2 * s2) + rr * rr;
       const bool accepted = (lt > 0.0) & (phi < phi_[l]);
@@ -352,8 +354,10 @@ void SpheroidPairs::solve() {
       x[1][l] = moves ? xt1 : x[1][l];
       x[2][l] = moves ? xt2 : x[2][l];
       lam_[l] = moves ? lt : lam;
-      ga_[0][l] = take_eval ? 2.0 * mx0 : ga0, ga_[1][l] = take_eval ? 2.0 * mx1 : ga1, ga_[2][l] = take_eval ? 2.0 * mx2 : ga2;
-      gb_[0][l] = take_eval ? 2.0 * md0 : gb0, gb_[1][l] = take_eval ? 2.0 * md1 : gb1, gb_[2][l] = take_eval ? 2.0 * md2 : gb2;
+      ga_[0][l] = take_eval ? 2.0 * mx0 : ga0, ga_[1][l] = take_eval ? 2.0 * mx1 : ga1;
+      ga_[2][l] = take_eval ? 2.0 * mx2 : ga2;
+      gb_[0][l] = take_eval ? 2.0 * md0 : gb0, gb_[1][l] = take_eval ? 2.0 * md1 : gb1;
+      gb_[2][l] = take_eval ? 2.0 * md2 : gb2;
       fa_[l] = take_eval ? fa : fa_[l];
       fb_[l] = take_eval ? fb : fb_[l];
       phi_[l] = take_eval ? phi : phi_[l];

@@ -305,7 +305,8 @@ void SpheroidPoints::solve() {
     const Vec3 e2 = axis.cross(e1);
     const EllipsoidPoint cp = closest_point_on_ellipsoid(Vec3(a[l], b[l], b[l]), Vec3(z_[l], P > 0.0 ? P : 0.0, 0.0),
                                                          warm_t[l]);
-    const Vec3 qw = cp.q[0] * axis + cp.q[1] * e1 + cp.q[2] * e2, nw = cp.n_out[0] * axis + cp.n_out[1] * e1 + cp.n_out[2] * e2;
+    const Vec3 qw = cp.q[0] * axis + cp.q[1] * e1 + cp.q[2] * e2;
+    const Vec3 nw = cp.n_out[0] * axis + cp.n_out[1] * e1 + cp.n_out[2] * e2;
     for (int k = 0; k < 3; ++k) q[k][l] = qw[k], n_out[k][l] = nw[k];
     d[l] = cp.d, t[l] = cp.t;
     iterations[l] = cp.iterations, safeguard_steps[l] = cp.safeguard_steps, capped[l] = cp.capped ? 1 : 0;

@@ -31,7 +31,7 @@ struct Pair {
   Vec3 warm = Vec3::Zero();        // spheroid pairs: the last midway point, in i's body frame;
                                    // sphere-spheroid pairs: x, the closest point's multiplier
   double gap = 0.0;                // spheroid pairs: a lower bound on the distance between the
-                                   // surfaces (0: unknown, evaluate); see forces.cpp
+                                   // surfaces (0: unknown, evaluate); pair_pass_impl.hpp
   bool has_warm = false;           // (the kernel's warm start; false: start cold)
   bool in_contact = false;         // overlapping at the previous step
 };

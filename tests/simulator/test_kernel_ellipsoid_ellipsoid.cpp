@@ -511,8 +511,9 @@ LD distance_reference(const BodyL& A, const BodyL& B) {
 }
 
 // The broad phase's gap bound never exceeds the distance between the bodies (the conservative
-// advancement in forces.cpp skips a pair until its bound is used up), and is 0 or less for
-// overlapping ones; it is positive for many apart pairs (else it would save nothing).
+// advancement of the pair passes, pair_pass_impl.hpp, skips a pair until its bound is used up),
+// and is 0 or less for overlapping ones; it is positive for many apart pairs (else it would save
+// nothing).
 TEST(KernelEllipsoidEllipsoid, GapBoundNeverExceedsTheDistance) {
   std::mt19937_64 rng(4242);
   std::uniform_real_distribution<double> u(0.0, 1.0);

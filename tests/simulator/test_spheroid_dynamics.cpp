@@ -196,7 +196,7 @@ TEST(SpheroidGas, ElasticFrictionlessConservesMomentumAndEnergyWithinBound) {
   EXPECT_EQ(stiff.kernel_failures, 0u);
 }
 
-// The contact passes skip pairs whose surfaces are certainly apart (the gap bound of forces.cpp);
+// The contact passes skip pairs whose surfaces are certainly apart (the gap bound of pair_pass_impl.hpp);
 // they must never skip a touching pair. Brute force over all pairs with the exact kernels, every
 // step of the elastic gas below. (A version that kept a pair's bound while its bounding spheres
 // were apart missed a contact at step 12 501.)
