@@ -227,26 +227,104 @@ struct SphereBatch {
   }
 };
 
-// Solves (M + h D) x = r for one particle, in (v, w), M = diag(m 1, inertia) and D its damping
-// matrix ([[A, B^T], [B, C]], A and C symmetric): by the Schur complement of the translational
-// block, with closed-form 3 x 3 inverses (the matrix is symmetric positive definite).
-inline void solve_damped(const DampingMatrix& d, double h, double mass, const Eigen::Matrix3d& inertia, Vec3& rv,
-                         Vec3& rw) {
-  const double* l = d.lower;
-  Eigen::Matrix3d svv, swv, sww;
-  svv << l[0], l[1], l[3], l[1], l[2], l[4], l[3], l[4], l[5];
-  swv << l[6], l[7], l[8], l[10], l[11], l[12], l[15], l[16], l[17];
-  sww << l[9], l[13], l[18], l[13], l[14], l[19], l[18], l[19], l[20];
-  svv *= h;
-  svv.diagonal().array() += mass;
-  swv *= h;
-  sww = h * sww + inertia;
-  const Eigen::Matrix3d x = svv.inverse();
-  const Eigen::Matrix3d y = swv * x;
-  const Eigen::Matrix3d schur = sww - y * swv.transpose();
-  rw = schur.inverse() * (rw - y * rv);
-  rv = x * (rv - swv.transpose() * rw);
-}
+// The implicit correction of up to kLanes spheroids at once, like SphereBatch: every lane runs the
+// same arithmetic, vectorised, so a particle's result does not depend on its lane or partners.
+// (M + h D) x = r in (v, w), M = diag(m 1, I), I = I_b 1 + (I_a - I_b) u u^T the world-frame
+// inertia of a spheroid with axis u (moments I_a about it, I_b across), D = [[A, B^T], [B, C]]
+// its damping matrix: by the Schur complement of the translational block, with closed-form
+// 3 x 3 inverses (the matrix is symmetric positive definite). One by one, with Eigen's inverses,
+// the solve took about 100 ns per spheroid.
+struct SpheroidBatch {
+  static constexpr int kLanes = 8;
+  int n = 0;
+  int particle[kLanes];
+  alignas(64) double d[21][kLanes], mass[kLanes], ia[kLanes], ib[kLanes], u[3][kLanes], rv[3][kLanes], rw[3][kLanes];
+  alignas(64) double f_d[3][kLanes], t_d[3][kLanes];  // out: D dx, force and torque
+
+  void add(int p, const DampingMatrix& m, double mass_p, const Vec3& inertia_body, const Vec3& axis, const Vec3& r_v,
+           const Vec3& r_w) {
+    const int l = n++;
+    particle[l] = p;
+    for (int k = 0; k < 21; ++k) d[k][l] = m.lower[k];
+    mass[l] = mass_p, ia[l] = inertia_body.x(), ib[l] = inertia_body.y();
+    for (int k = 0; k < 3; ++k) u[k][l] = axis[k], rv[k][l] = r_v[k], rw[k][l] = r_w[k];
+  }
+  // r_w of a spheroid: I (w - w*) + h t, with I from its axis as above.
+  static Vec3 inertia_times(const Vec3& inertia_body, const Vec3& axis, const Vec3& v) {
+    return inertia_body.y() * v + (inertia_body.x() - inertia_body.y()) * axis.dot(v) * axis;
+  }
+  void solve(double h) {
+    for (int l = n; l < kLanes; ++l) {  // padding: no damping, unit mass and inertia
+      for (int k = 0; k < 21; ++k) d[k][l] = 0.0;
+      mass[l] = ia[l] = ib[l] = 1.0;
+      for (int k = 0; k < 3; ++k) u[k][l] = k == 0 ? 1.0 : 0.0, rv[k][l] = rw[k][l] = 0.0;
+    }
+#pragma omp simd
+    for (int l = 0; l < kLanes; ++l) {
+      // S_vv = m 1 + h A (xx, yx, yy, zx, zy, zz), S_wv = h B (row-major), S_ww = I + h C
+      const double m = mass[l];
+      const double a0 = m + h * d[0][l], a1 = h * d[1][l], a2 = m + h * d[2][l], a3 = h * d[3][l], a4 = h * d[4][l],
+                   a5 = m + h * d[5][l];
+      const double b00 = h * d[6][l], b01 = h * d[7][l], b02 = h * d[8][l], b10 = h * d[10][l], b11 = h * d[11][l],
+                   b12 = h * d[12][l], b20 = h * d[15][l], b21 = h * d[16][l], b22 = h * d[17][l];
+      const double u0 = u[0][l], u1 = u[1][l], u2 = u[2][l], di = ia[l] - ib[l];
+      const double c0 = ib[l] + di * u0 * u0 + h * d[9][l], c1 = di * u1 * u0 + h * d[13][l],
+                   c2 = ib[l] + di * u1 * u1 + h * d[14][l], c3 = di * u2 * u0 + h * d[18][l],
+                   c4 = di * u2 * u1 + h * d[19][l], c5 = ib[l] + di * u2 * u2 + h * d[20][l];
+      // X = S_vv^-1 by the adjugate
+      const double xa = a2 * a5 - a4 * a4, xb = a4 * a3 - a1 * a5, xc = a1 * a4 - a2 * a3;
+      const double rx = 1.0 / (a0 * xa + a1 * xb + a3 * xc);
+      const double x0 = xa * rx, x1 = xb * rx, x2 = (a0 * a5 - a3 * a3) * rx, x3 = xc * rx, x4 = (a1 * a3 - a0 * a4) * rx,
+                   x5 = (a0 * a2 - a1 * a1) * rx;
+      // Y = S_wv X (row-major), Schur = S_ww - Y S_wv^T (symmetric)
+      const double y00 = b00 * x0 + b01 * x1 + b02 * x3, y01 = b00 * x1 + b01 * x2 + b02 * x4,
+                   y02 = b00 * x3 + b01 * x4 + b02 * x5;
+      const double y10 = b10 * x0 + b11 * x1 + b12 * x3, y11 = b10 * x1 + b11 * x2 + b12 * x4,
+                   y12 = b10 * x3 + b11 * x4 + b12 * x5;
+      const double y20 = b20 * x0 + b21 * x1 + b22 * x3, y21 = b20 * x1 + b21 * x2 + b22 * x4,
+                   y22 = b20 * x3 + b21 * x4 + b22 * x5;
+      const double s0 = c0 - (y00 * b00 + y01 * b01 + y02 * b02), s1 = c1 - (y10 * b00 + y11 * b01 + y12 * b02),
+                   s2 = c2 - (y10 * b10 + y11 * b11 + y12 * b12), s3 = c3 - (y20 * b00 + y21 * b01 + y22 * b02),
+                   s4 = c4 - (y20 * b10 + y21 * b11 + y22 * b12), s5 = c5 - (y20 * b20 + y21 * b21 + y22 * b22);
+      const double qa = s2 * s5 - s4 * s4, qb = s4 * s3 - s1 * s5, qc = s1 * s4 - s2 * s3;
+      const double rs = 1.0 / (s0 * qa + s1 * qb + s3 * qc);
+      const double z0 = qa * rs, z1 = qb * rs, z2 = (s0 * s5 - s3 * s3) * rs, z3 = qc * rs, z4 = (s1 * s3 - s0 * s4) * rs,
+                   z5 = (s0 * s2 - s1 * s1) * rs;
+      // x_w = Schur^-1 (r_w - Y r_v), x_v = X (r_v - S_wv^T x_w)
+      const double v0 = rv[0][l], v1 = rv[1][l], v2 = rv[2][l];
+      const double w0 = rw[0][l] - (y00 * v0 + y01 * v1 + y02 * v2), w1 = rw[1][l] - (y10 * v0 + y11 * v1 + y12 * v2),
+                   w2 = rw[2][l] - (y20 * v0 + y21 * v1 + y22 * v2);
+      const double xw0 = z0 * w0 + z1 * w1 + z3 * w2, xw1 = z1 * w0 + z2 * w1 + z4 * w2,
+                   xw2 = z3 * w0 + z4 * w1 + z5 * w2;
+      const double e0 = v0 - (b00 * xw0 + b10 * xw1 + b20 * xw2), e1 = v1 - (b01 * xw0 + b11 * xw1 + b21 * xw2),
+                   e2 = v2 - (b02 * xw0 + b12 * xw1 + b22 * xw2);
+      const double xv0 = x0 * e0 + x1 * e1 + x3 * e2, xv1 = x1 * e0 + x2 * e1 + x4 * e2,
+                   xv2 = x3 * e0 + x4 * e1 + x5 * e2;
+      // D dx = (r - M x) / h
+      f_d[0][l] = (v0 - m * xv0) / h;
+      f_d[1][l] = (v1 - m * xv1) / h;
+      f_d[2][l] = (v2 - m * xv2) / h;
+      const double iu = di * (u0 * xw0 + u1 * xw1 + u2 * xw2);  // I x_w = I_b x_w + (I_a - I_b) (u . x_w) u
+      t_d[0][l] = (rw[0][l] - (ib[l] * xw0 + iu * u0)) / h;
+      t_d[1][l] = (rw[1][l] - (ib[l] * xw1 + iu * u1)) / h;
+      t_d[2][l] = (rw[2][l] - (ib[l] * xw2 + iu * u2)) / h;
+    }
+  }
+  // Solves and takes D dx off each particle's closing and opening sums; empties the batch.
+  void apply(double h, ParticleForces& out) {
+    if (n == 0) return;
+    solve(h);
+    for (int l = 0; l < n; ++l) {
+      const int p = particle[l];
+      const Vec3 fd(f_d[0][l], f_d[1][l], f_d[2][l]), td(t_d[0][l], t_d[1][l], t_d[2][l]);
+      out.f_close[p] -= fd;
+      out.f_open[p] -= fd;
+      out.t_close[p] -= td;
+      out.t_open[p] -= td;
+    }
+    n = 0;
+  }
+};
 
 // t += b x f, component by component. With Eigen's cross product g++ 12 stored the result to the
 // stack as scalars and reloaded it as a pair (a store-forwarding stall, to which perf attributed
@@ -261,7 +339,7 @@ inline void add_cross(Vec3& t, const Vec3& b, const Vec3& f) {
 // sphere (its contact normals pass through its centre, and its inertia is a scalar).
 template <bool Sphere>
 void gather(const Model& model, const State& state, const Predicted& pred, const PairIncidence& inc,
-            const PairForces& pf, int p, ParticleForces& out, SphereBatch& batch) {
+            const PairForces& pf, int p, ParticleForces& out, SphereBatch& batch, SpheroidBatch& spheroids) {
   Vec3 fo = Vec3::Zero(), fc = Vec3::Zero(), to = Vec3::Zero(), tc = Vec3::Zero();
   Vec3 fd = Vec3::Zero(), td = Vec3::Zero(), ft = Vec3::Zero(), tt = Vec3::Zero();  // ft, tt: touching pairs
   std::conditional_t<Sphere, SphereDamping, DampingMatrix> damping;
@@ -318,17 +396,10 @@ void gather(const Model& model, const State& state, const Predicted& pred, const
     const Vec3 rv = sp.mass * (state.v[p] - pred.v[p] + h * model.gravity) + h * fc;
     if constexpr (Sphere) {  // solved with other spheres' (SphereBatch), then taken off the sums
       batch.add(p, damping, sp.mass, sp.inertia, rv, sp.inertia * (state.w[p] - pred.w[p]) + h * tc);
-    } else {
-      const Eigen::Matrix3d r = state.q[p].toRotationMatrix();
-      const Eigen::Matrix3d inertia = r * sp.inertia_body.asDiagonal() * r.transpose();
-      const Vec3 rw = inertia * (state.w[p] - pred.w[p]) + h * tc;
-      Vec3 dv = rv, dw = rw;
-      solve_damped(damping, h, sp.mass, inertia, dv, dw);
-      const Vec3 f_d = (rv - sp.mass * dv) / h, t_d = (rw - inertia * dw) / h;  // D dx = (M (u - g) - M dx) / (dt/2)
-      fc -= f_d;
-      fo -= f_d;
-      tc -= t_d;
-      to -= t_d;
+    } else {  // likewise (SpheroidBatch); a spheroid's inertia is symmetric about its axis
+      const Vec3 axis = spheroid_axis(state.q[p]);
+      const Vec3 rw = SpheroidBatch::inertia_times(sp.inertia_body, axis, state.w[p] - pred.w[p]) + h * tc;
+      spheroids.add(p, damping, sp.mass, sp.inertia_body, axis, rv, rw);
     }
   }
   out.f_open[p] = fo;
@@ -357,18 +428,21 @@ void accumulate(const Model& model, const State& state, const Predicted& pred, c
   {
     const int t = omp_get_thread_num();
     SphereBatch batch;
+    SpheroidBatch spheroids;
     std::size_t chunk = 0;
     while (queue.next(t, chunk)) {
       const auto p0 = static_cast<int>(queue.begin(chunk)), p1 = static_cast<int>(queue.end(chunk));
       for (int p = p0; p < p1; ++p) {
         if (model.species[state.species[p]].is_sphere()) {
-          gather<true>(model, state, pred, inc, pf, p, out, batch);
+          gather<true>(model, state, pred, inc, pf, p, out, batch, spheroids);
           if (batch.n == SphereBatch::kLanes) batch.apply(h, out);
         } else {
-          gather<false>(model, state, pred, inc, pf, p, out, batch);
+          gather<false>(model, state, pred, inc, pf, p, out, batch, spheroids);
+          if (spheroids.n == SpheroidBatch::kLanes) spheroids.apply(h, out);
         }
       }
       batch.apply(h, out);
+      spheroids.apply(h, out);
       if (then) then(p0, p1);
     }
   }

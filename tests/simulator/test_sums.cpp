@@ -1,8 +1,10 @@
-// The per-particle sums (forces.cpp accumulate()): the implicit correction of a sphere's dashpots
-// against a dense solve of its 6 x 6 system built here from the pair results, and the batched
-// solve's independence of the lane a particle takes and of the particles it is batched with.
+// The per-particle sums (forces.cpp accumulate()): the implicit correction of a sphere's and of a
+// spheroid's dashpots against a dense solve of its 6 x 6 system built here from the pair results,
+// and the batched solves' independence of the lane a particle takes and of the particles it is
+// batched with.
 #include "forces.hpp"
 #include "neighbor.hpp"
+#include "random.hpp"
 #include "sim_fixtures.hpp"
 
 #include <gtest/gtest.h>
@@ -20,14 +22,17 @@ namespace {
 
 constexpr int kBulk = 20;  // more than two batches of 8: lanes and batch partners vary
 
-Model scene() {
-  return box_model({sphere("ball", 0.5, 1.3), sphere("post", 0.4, 1.0, true)}, law_from(0.1, 0.05, 0.5, 0.5), 1e-3,
-                   Vec3(-10, -10, -10), Vec3(70, 10, 10), {false, false, false}, Vec3(0, 0, -9.81), 1.0);
+// The bulk: spheres, or spheroids of AR 2.5 (the same volume); the posts are fixed spheres.
+Model scene(bool spheroids = false) {
+  const Species bulk = spheroids ? spheroid("grain", 2.5, 0.5, 1.3) : sphere("ball", 0.5, 1.3);
+  return box_model({bulk, sphere("post", 0.4, 1.0, true)}, law_from(0.1, 0.05, 0.5, 0.5), 1e-3, Vec3(-10, -10, -10),
+                   Vec3(90, 10, 10), {false, false, false}, Vec3(0, 0, -9.81), 1.0);
 }
 
-// kBulk spheres 3 apart along x, each touching 3 fixed spheres in random directions (overlap 0.02),
-// with random velocities; `reversed` numbers the same bulk spheres backwards. The predicted
-// velocities differ from the velocities by a random kick.
+// kBulk bulk particles 4 apart along x, in random orientations, each touching 3 fixed spheres
+// along the outward normals of random points of its surface (overlap 0.02), with random
+// velocities; `reversed` numbers the same bulk particles backwards. The predicted velocities
+// differ from the velocities by a random kick.
 struct Scene {
   State state;
   Predicted pred;
@@ -38,12 +43,19 @@ Scene make(const Model& m, bool reversed) {
   auto random_vec = [&] { return Vec3(u(rng), u(rng), u(rng)); };
   std::vector<P> bulk(kBulk), posts;
   std::vector<Vec3> pv(kBulk), pw(kBulk);
+  const Vec3 axes = m.species[0].axes();
+  const double r_post = m.species[1].radius;
   for (int p = 0; p < kBulk; ++p) {
-    const Vec3 x(3.0 * p, 0.0, 0.0);
-    bulk[p] = {0, x, random_vec(), random_vec()};
+    const Vec3 x(4.0 * p, 0.0, 0.0);
+    const Eigen::Quaterniond q = m.species[0].is_sphere() ? Eigen::Quaterniond::Identity() : random_rotation(rng);
+    bulk[p] = {0, x, random_vec(), random_vec(), q};
     pv[p] = bulk[p].v + 0.1 * random_vec();
     pw[p] = bulk[p].w + 0.1 * random_vec();
-    for (int c = 0; c < 3; ++c) posts.push_back({1, x + (0.9 - 0.02) * random_vec().normalized()});
+    for (int c = 0; c < 3; ++c) {
+      const Vec3 foot = axes.cwiseProduct(random_vec().normalized());  // body frame, on the surface
+      const Vec3 n = foot.cwiseQuotient(axes.cwiseProduct(axes)).normalized();
+      posts.push_back({1, x + q * (foot + (r_post - 0.02) * n)});
+    }
   }
   std::vector<P> ps;
   Scene s;
@@ -66,7 +78,11 @@ struct Sums {
 Sums evaluate(const Model& m, Scene& s) {
   build_list(m, s.state);
   Sums out;
-  for (int k = 0; k < 2; ++k) compute_pair_forces(m, s.state, s.pred, PairType::SphereSphere, nullptr, out.pairs);
+  const PairType type = m.species[0].is_sphere() ? PairType::SphereSphere : PairType::SphereSpheroid;
+  for (int k = 0; k < 2; ++k) {
+    bound_motion(m, s.state, out.pairs);
+    compute_pair_forces(m, s.state, s.pred, type, nullptr, out.pairs);
+  }
   PairIncidence inc;
   inc.build(s.state);
   accumulate(m, s.state, s.pred, inc, out.pairs, out.particles);
@@ -148,6 +164,67 @@ TEST(Sums, SphereResultDoesNotDependOnItsLaneOrBatch) {
     ASSERT_EQ(a.state.x[p], b.state.x[q]);
     EXPECT_EQ(std::memcmp(&ra.particles.f_close[p], &rb.particles.f_close[q], sizeof(Vec3)), 0) << p;
     EXPECT_EQ(std::memcmp(&ra.particles.f_open[p], &rb.particles.f_open[q], sizeof(Vec3)), 0) << p;
+    EXPECT_EQ(std::memcmp(&ra.particles.t_close[p], &rb.particles.t_close[q], sizeof(Vec3)), 0) << p;
+    EXPECT_EQ(std::memcmp(&ra.particles.t_open[p], &rb.particles.t_open[q], sizeof(Vec3)), 0) << p;
+  }
+}
+
+// A spheroid's correction (SpheroidBatch) against the dense solve, with its world-frame inertia
+// R diag(I_body) R^T and the branch vectors of the pair records.
+TEST(Sums, SpheroidCorrectionSolvesItsDampedSystem) {
+  const Model m = scene(true);
+  Scene s = make(m, false);
+  const Sums r = evaluate(m, s);
+  const Species& grain = m.species[0];
+  const double h = 0.5 * m.dt;
+  int touching = 0;
+  for (int p = 0; p < kBulk; ++p) {
+    Vec3 F = Vec3::Zero(), T = Vec3::Zero();
+    Eigen::Matrix<double, 6, 6> D = Eigen::Matrix<double, 6, 6>::Zero();
+    for (std::size_t k = 0; k < s.state.pairs.size(); ++k) {
+      if (s.state.pairs[k].i != p) continue;
+      ASSERT_EQ(r.pairs.state[k], kTouching);
+      ++touching;
+      const PairResult& q = r.pairs.result[k];
+      const Vec3 b = r.pairs.branch(k, false, grain);
+      const auto [damp_n, damp_t] = r.pairs.dashpots[static_cast<std::size_t>(q.dashpots)];
+      F += q.f_open;
+      T += b.cross(q.f_open);
+      Eigen::Matrix<double, 3, 6> J;
+      J << Eigen::Matrix3d::Identity(), -cross_matrix(b);
+      const Eigen::Matrix3d G =
+          damp_t * Eigen::Matrix3d::Identity() + (damp_n - damp_t) * q.normal * q.normal.transpose();
+      D += J.transpose() * G * J;
+    }
+    const Eigen::Matrix3d R = s.state.q[p].toRotationMatrix();
+    const Eigen::Matrix3d I = R * grain.inertia_body.asDiagonal() * R.transpose();
+    Eigen::Matrix<double, 6, 6> A = h * D;
+    A.topLeftCorner<3, 3>().diagonal().array() += grain.mass;
+    A.bottomRightCorner<3, 3>() += I;
+    Eigen::Matrix<double, 6, 1> rhs;
+    rhs << grain.mass * (s.state.v[p] - s.pred.v[p] + h * m.gravity) + h * F, I * (s.state.w[p] - s.pred.w[p]) + h * T;
+    const Eigen::Matrix<double, 6, 1> x = A.fullPivLu().solve(rhs);
+    const Vec3 f_d = (rhs.head<3>() - grain.mass * x.head<3>()) / h;
+    const Vec3 t_d = (rhs.tail<3>() - I * x.tail<3>()) / h;
+    const double fs = F.norm() + f_d.norm(), ts = T.norm() + t_d.norm();
+    EXPECT_GT(f_d.norm(), 1e-3 * F.norm()) << p;  // the correction matters here
+    EXPECT_GT(t_d.norm(), 1e-3 * T.norm()) << p;
+    EXPECT_LT((r.particles.f_close[p] - (F - f_d)).norm(), 1e-12 * fs) << p;
+    EXPECT_LT((r.particles.f_open[p] - (F - f_d)).norm(), 1e-12 * fs) << p;
+    EXPECT_LT((r.particles.t_close[p] - (T - t_d)).norm(), 1e-12 * ts) << p;
+    EXPECT_LT((r.particles.t_open[p] - (T - t_d)).norm(), 1e-12 * ts) << p;
+  }
+  EXPECT_EQ(touching, 3 * kBulk);
+}
+
+TEST(Sums, SpheroidResultDoesNotDependOnItsLaneOrBatch) {
+  const Model m = scene(true);
+  Scene a = make(m, false), b = make(m, true);
+  const Sums ra = evaluate(m, a), rb = evaluate(m, b);
+  for (int p = 0; p < kBulk; ++p) {
+    const int q = kBulk - 1 - p;
+    ASSERT_EQ(a.state.x[p], b.state.x[q]);
+    EXPECT_EQ(std::memcmp(&ra.particles.f_close[p], &rb.particles.f_close[q], sizeof(Vec3)), 0) << p;
     EXPECT_EQ(std::memcmp(&ra.particles.t_close[p], &rb.particles.t_close[q], sizeof(Vec3)), 0) << p;
     EXPECT_EQ(std::memcmp(&ra.particles.t_open[p], &rb.particles.t_open[q], sizeof(Vec3)), 0) << p;
   }
