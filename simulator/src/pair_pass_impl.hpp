@@ -167,6 +167,32 @@ inline ContactGeometry sphere_spheroid_geometry(const State& state, Pair& pr, co
   return g;
 }
 
+// The batch of a pass (none for sphere pairs).
+template <PairType T>
+using Batch = std::conditional_t<T == PairType::SphereSpheroid, SpheroidPoints,
+                                 std::conditional_t<T == PairType::SpheroidSpheroid, SpheroidPairs, char>>;
+
+// Stages the pairs [m0, m1) of a chunk whose kernel must run (slot[m - m0]: where) and solves
+// them. Out of line: inlined, it made the pass too large for g++ to inline the contact law into it
+// (--param large-function-growth).
+template <class B>
+[[gnu::noinline]] void stage_and_solve(const Model& model, State& state, const double* motion,
+                                       const std::vector<int>* indices, std::size_t m0, std::size_t m1,
+                                       const Vec3* sep, const double* sep2, B& batch, int* slot) {
+  batch.clear();
+  if constexpr (std::is_same_v<B, SpheroidPairs>) batch.solver = model.solver;
+  for (std::size_t m = m0; m < m1; ++m) {
+    Pair& pr = state.pairs[indices ? static_cast<std::size_t>((*indices)[m]) : m];
+    const Species& si = model.species[state.species[pr.i]];
+    const Species& sj = model.species[state.species[pr.j]];
+    if constexpr (std::is_same_v<B, SpheroidPoints>)
+      slot[m - m0] = stage_sphere_spheroid(state, motion, pr, si, sj, sep[m - m0], sep2[m - m0], batch);
+    else
+      slot[m - m0] = stage_spheroid_pair(state, motion, pr, si, sj, sep[m - m0], sep2[m - m0], batch);
+  }
+  batch.solve();
+}
+
 // The pair's relative normal motion at t_n along n: the approach acceleration of its contact
 // points (> 0 closing; all forces at t_n, the pair's own included, as state.a and state.alpha hold
 // them) and w, its inverse effective mass along n: the approach acceleration per unit normal force
@@ -264,13 +290,9 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
     std::size_t chunk = 0;
     std::array<Vec3, kPairChunk> sep;  // the chunk's separations x_j - x_i, their squares and lengths
     std::array<double, kPairChunk> sep2, dist{};  // (dist: sphere pairs only)
-    // pairs with a spheroid: the chunk's kernels, solved together (spheroid pairs on the heap: 70 kB)
-    std::conditional_t<T == PairType::SphereSpheroid, SpheroidPoints, char> points;
-    std::unique_ptr<SpheroidPairs> pairs;
-    if constexpr (T == PairType::SpheroidSpheroid) {
-      pairs.reset(new SpheroidPairs);  // (not make_unique: nothing to zero)
-      pairs->solver = model.solver;
-    }
+    // pairs with a spheroid: the chunk's kernels, solved together
+    std::unique_ptr<Batch<T>> batch;
+    if constexpr (T != PairType::SphereSphere) batch.reset(new Batch<T>);  // (not make_unique: nothing to zero)
     std::array<int, kPairChunk> slot;
     while (queue.next(t, chunk)) {
       double elastic_energy = 0.0, wall_power = 0.0;
@@ -283,24 +305,8 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
       }
       for (std::size_t l = 0; l < m1 - m0; ++l) sep2[l] = sep[l].squaredNorm();
       if constexpr (T == PairType::SphereSphere) sqrt_all(sep2.data(), dist.data(), m1 - m0);
-      if constexpr (T == PairType::SphereSpheroid) {
-        points.clear();
-        for (std::size_t m = m0; m < m1; ++m) {
-          Pair& pr = state.pairs[indices ? static_cast<std::size_t>((*indices)[m]) : m];
-          slot[m - m0] = stage_sphere_spheroid(state, motion, pr, model.species[state.species[pr.i]],
-                                               model.species[state.species[pr.j]], sep[m - m0], sep2[m - m0], points);
-        }
-        points.solve();
-      }
-      if constexpr (T == PairType::SpheroidSpheroid) {
-        pairs->clear();
-        for (std::size_t m = m0; m < m1; ++m) {
-          Pair& pr = state.pairs[indices ? static_cast<std::size_t>((*indices)[m]) : m];
-          slot[m - m0] = stage_spheroid_pair(state, motion, pr, model.species[state.species[pr.i]],
-                                             model.species[state.species[pr.j]], sep[m - m0], sep2[m - m0], *pairs);
-        }
-        pairs->solve();
-      }
+      if constexpr (T != PairType::SphereSphere)
+        stage_and_solve(model, state, motion, indices, m0, m1, sep.data(), sep2.data(), *batch, slot.data());
       for (std::size_t m = m0; m < m1; ++m) {
         const std::size_t k = indices ? static_cast<std::size_t>((*indices)[m]) : m;
         Pair& pr = state.pairs[k];
@@ -314,12 +320,12 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
           const int l = slot[m - m0];
           if (l == kNoKernel) continue;  // neither now nor before
           g = l == kGeneral ? sphere_spheroid_general(state, pr, si, sj, d, kc)
-                            : sphere_spheroid_geometry(state, pr, si, sj, d, points, l, kc);
+                            : sphere_spheroid_geometry(state, pr, si, sj, d, *batch, l, kc);
         } else if constexpr (T == PairType::SpheroidSpheroid) {
           const int l = slot[m - m0];
           if (l == kNoKernel) continue;  // neither now nor before
-          g = l == kGeneral || pairs->scalar[l] ? spheroid_pair_general(state, model.solver, pr, si, sj, d, kc)
-                                                : spheroid_pair_geometry(state, pr, *pairs, l, kc);
+          g = l == kGeneral || batch->scalar[l] ? spheroid_pair_general(state, model.solver, pr, si, sj, d, kc)
+                                                : spheroid_pair_geometry(state, pr, *batch, l, kc);
         } else if (!sphere_pair_geometry(state, pr, si, sj, d, sep2[m - m0], dist[m - m0], g)) {
           continue;  // neither now nor before
         }
