@@ -211,20 +211,6 @@ struct SphereBatch {
       t_d[2][l] = (rw[2][l] - inertia[l] * xw2) / h;
     }
   }
-  // Solves and takes D dx off each particle's closing and opening sums; empties the batch.
-  void apply(double h, ParticleForces& out) {
-    if (n == 0) return;
-    solve(h);
-    for (int l = 0; l < n; ++l) {
-      const int p = particle[l];
-      const Vec3 fd(f_d[0][l], f_d[1][l], f_d[2][l]), td(t_d[0][l], t_d[1][l], t_d[2][l]);
-      out.f_close[p] -= fd;
-      out.f_open[p] -= fd;
-      out.t_close[p] -= td;
-      out.t_open[p] -= td;
-    }
-    n = 0;
-  }
 };
 
 // The implicit correction of up to kLanes spheroids at once, like SphereBatch: every lane runs the
@@ -310,21 +296,24 @@ struct SpheroidBatch {
       t_d[2][l] = (rw[2][l] - (ib[l] * xw2 + iu * u2)) / h;
     }
   }
-  // Solves and takes D dx off each particle's closing and opening sums; empties the batch.
-  void apply(double h, ParticleForces& out) {
-    if (n == 0) return;
-    solve(h);
-    for (int l = 0; l < n; ++l) {
-      const int p = particle[l];
-      const Vec3 fd(f_d[0][l], f_d[1][l], f_d[2][l]), td(t_d[0][l], t_d[1][l], t_d[2][l]);
-      out.f_close[p] -= fd;
-      out.f_open[p] -= fd;
-      out.t_close[p] -= td;
-      out.t_open[p] -= td;
-    }
-    n = 0;
-  }
 };
+
+// Solves a batch (SphereBatch, SpheroidBatch) and takes D dx off each of its particles' closing
+// and opening sums; empties it.
+template <class Batch>
+void apply(Batch& b, double h, ParticleForces& out) {
+  if (b.n == 0) return;
+  b.solve(h);
+  for (int l = 0; l < b.n; ++l) {
+    const int p = b.particle[l];
+    const Vec3 fd(b.f_d[0][l], b.f_d[1][l], b.f_d[2][l]), td(b.t_d[0][l], b.t_d[1][l], b.t_d[2][l]);
+    out.f_close[p] -= fd;
+    out.f_open[p] -= fd;
+    out.t_close[p] -= td;
+    out.t_open[p] -= td;
+  }
+  b.n = 0;
+}
 
 // t += b x f, component by component. With Eigen's cross product g++ 12 stored the result to the
 // stack as scalars and reloaded it as a pair (a store-forwarding stall, to which perf attributed
@@ -435,14 +424,14 @@ void accumulate(const Model& model, const State& state, const Predicted& pred, c
       for (int p = p0; p < p1; ++p) {
         if (model.species[state.species[p]].is_sphere()) {
           gather<true>(model, state, pred, inc, pf, p, out, batch, spheroids);
-          if (batch.n == SphereBatch::kLanes) batch.apply(h, out);
+          if (batch.n == SphereBatch::kLanes) apply(batch, h, out);
         } else {
           gather<false>(model, state, pred, inc, pf, p, out, batch, spheroids);
-          if (spheroids.n == SpheroidBatch::kLanes) spheroids.apply(h, out);
+          if (spheroids.n == SpheroidBatch::kLanes) apply(spheroids, h, out);
         }
       }
-      batch.apply(h, out);
-      spheroids.apply(h, out);
+      apply(batch, h, out);
+      apply(spheroids, h, out);
       if (then) then(p0, p1);
     }
   }

@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "contact.hpp"
+#include "gap_bound_tally.hpp"
 #include "random.hpp"
 #include "kernel_ellipsoid_ellipsoid.hpp"
 #include "shape.hpp"
@@ -521,8 +522,7 @@ TEST(KernelEllipsoidEllipsoid, GapBoundNeverExceedsTheDistance) {
   for (const double ar : {0.1, 0.5, 2.5, 4.0}) {
     const ShapeDesc e = spheroid_from_aspect_ratio(ar);
     const double L = e.bounding_radius();
-    int violations = 0, apart = 0, bounded = 0;
-    double worst = -1e300, mean_ratio = 0;
+    tumbler::testing::GapBoundTally tally;
     for (int i = 0; i < 400; ++i) {
       Case c;
       c.pa.x = Vec3(6 * u(rng) - 3, 6 * u(rng) - 3, 6 * u(rng) - 3);
@@ -532,19 +532,9 @@ TEST(KernelEllipsoidEllipsoid, GapBoundNeverExceedsTheDistance) {
       const double target = -0.5 * e.c + 1.5 * L * u(rng);  // gap of the projections on dir
       c.pb.x = c.pa.x + dir * (support_d(e, c.pa, dir) + support_d(e, c.pb, dir) + target);
       const double bound = ellipsoids_gap_bound(e, c.pa, e, c.pb);
-      const double dist = double(std::max(LD(0), distance_reference(BodyL(e, c.pa), BodyL(e, c.pb))));
-      worst = std::max(worst, (bound - dist) / L);
-      if (bound > dist + 1e-12 * L) ++violations;
-      if (dist > 0) {
-        ++apart;
-        if (bound > 0) ++bounded, mean_ratio += bound / dist;
-      }
+      tally.add(bound, double(std::max(LD(0), distance_reference(BodyL(e, c.pa), BodyL(e, c.pb)))), L);
     }
-    std::printf("AR %4.2f: %d of %d apart pairs with a positive bound, mean bound / distance %.2f; "
-                "largest (bound - distance) / L %.2e\n",
-                ar, bounded, apart, bounded ? mean_ratio / bounded : 0.0, worst);
-    EXPECT_EQ(violations, 0) << "AR " << ar;
-    EXPECT_GT(bounded, apart / 4) << "AR " << ar;
+    tally.check(ar);
   }
   // Parallel needles side by side: the boxes' gap is the bodies' distance, 1 - 2 b.
   const ShapeDesc e = spheroid_from_aspect_ratio(4);

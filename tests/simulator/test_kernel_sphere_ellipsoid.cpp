@@ -28,6 +28,7 @@
 #include <vector>
 
 #include "contact.hpp"
+#include "gap_bound_tally.hpp"
 #include "random.hpp"
 #include "kernel_sphere_ellipsoid.hpp"
 #include "shape.hpp"
@@ -732,8 +733,8 @@ TEST(KernelSphereEllipsoid, GapBoundNeverExceedsTheDistance) {
     const ShapeDesc e = spheroid_from_aspect_ratio(ar);
     const Reference ref(e);
     const double L = e.bounding_radius();
-    int violations = 0, apart = 0, bounded = 0, ref_failures = 0;
-    double worst = -1e300, mean_ratio = 0;
+    tumbler::testing::GapBoundTally tally;
+    int ref_failures = 0;
     for (int i = 0; i < 2000; ++i) {
       Pose pose;
       pose.x = Vec3(6 * u(rng) - 3, 6 * u(rng) - 3, 6 * u(rng) - 3);
@@ -749,21 +750,10 @@ TEST(KernelSphereEllipsoid, GapBoundNeverExceedsTheDistance) {
         ++ref_failures;
         continue;
       }
-      const double dist = std::max(0.0, double(rr.d) - r);
-      const double bound = sphere_ellipsoid_gap_bound(s, r, e, pose);
-      worst = std::max(worst, (bound - dist) / L);
-      if (bound > dist + 1e-12 * L) ++violations;
-      if (dist > 0) {
-        ++apart;
-        if (bound > 0) ++bounded, mean_ratio += bound / dist;
-      }
+      tally.add(sphere_ellipsoid_gap_bound(s, r, e, pose), std::max(0.0, double(rr.d) - r), L);
     }
-    std::printf("AR %4.2f: %d of %d apart pairs with a positive bound, mean bound / distance %.2f; "
-                "largest (bound - distance) / L %.2e\n",
-                ar, bounded, apart, bounded ? mean_ratio / bounded : 0.0, worst);
     EXPECT_EQ(ref_failures, 0) << "AR " << ar;
-    EXPECT_EQ(violations, 0) << "AR " << ar;
-    EXPECT_GT(bounded, apart / 4) << "AR " << ar;
+    tally.check(ar);
   }
   // Beside the long axis of a needle: the box's gap is the distance, 1 - r - b.
   const ShapeDesc e = spheroid_from_aspect_ratio(4);

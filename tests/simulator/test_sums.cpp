@@ -95,6 +95,56 @@ Eigen::Matrix3d cross_matrix(const Vec3& b) {
   return c;
 }
 
+// The dense reference for bulk particle p (inertia: its world-frame inertia tensor): the pair
+// forces at the guess F and their torque T, and the correction (f_d, t_d) = D dx from
+// (M + h D) dx = r, with D = sum J^T G J, J = [1, -[b]x], G = gt 1 + (gn - gt) n n^T built here
+// from the pair records; every pair of p must be touching (counted in `touching`).
+struct Dense {
+  Vec3 F = Vec3::Zero(), T = Vec3::Zero(), f_d, t_d;
+};
+Dense dense_correction(const Model& m, const Scene& s, const Sums& r, int p, const Eigen::Matrix3d& inertia,
+                       int& touching) {
+  const Species& body = m.species[s.state.species[p]];
+  const double h = 0.5 * m.dt;
+  Dense out;
+  Eigen::Matrix<double, 6, 6> D = Eigen::Matrix<double, 6, 6>::Zero();
+  for (std::size_t k = 0; k < s.state.pairs.size(); ++k) {
+    if (s.state.pairs[k].i != p) continue;
+    EXPECT_EQ(r.pairs.state[k], kTouching);
+    ++touching;
+    const PairResult& q = r.pairs.result[k];
+    const Vec3 b = r.pairs.branch(k, false, body);
+    const auto [damp_n, damp_t] = r.pairs.dashpots[static_cast<std::size_t>(q.dashpots)];
+    out.F += q.f_open;
+    out.T += b.cross(q.f_open);
+    Eigen::Matrix<double, 3, 6> J;
+    J << Eigen::Matrix3d::Identity(), -cross_matrix(b);
+    const Eigen::Matrix3d G = damp_t * Eigen::Matrix3d::Identity() + (damp_n - damp_t) * q.normal * q.normal.transpose();
+    D += J.transpose() * G * J;
+  }
+  Eigen::Matrix<double, 6, 6> A = h * D;
+  A.topLeftCorner<3, 3>().diagonal().array() += body.mass;
+  A.bottomRightCorner<3, 3>() += inertia;
+  Eigen::Matrix<double, 6, 1> rhs;
+  rhs << body.mass * (s.state.v[p] - s.pred.v[p] + h * m.gravity) + h * out.F,
+      inertia * (s.state.w[p] - s.pred.w[p]) + h * out.T;
+  const Eigen::Matrix<double, 6, 1> x = A.fullPivLu().solve(rhs);
+  out.f_d = (rhs.head<3>() - body.mass * x.head<3>()) / h;
+  out.t_d = (rhs.tail<3>() - inertia * x.tail<3>()) / h;
+  return out;
+}
+// The sums of p against the reference: F - f_d and T - t_d, both for closing and opening, to 1e-12;
+// and the correction matters (over 1e-3 of the force and of the torque).
+void expect_corrected(const Sums& r, int p, const Dense& d) {
+  const double fs = d.F.norm() + d.f_d.norm(), ts = d.T.norm() + d.t_d.norm();
+  EXPECT_GT(d.f_d.norm(), 1e-3 * d.F.norm()) << p;
+  EXPECT_GT(d.t_d.norm(), 1e-3 * d.T.norm()) << p;
+  EXPECT_LT((r.particles.f_close[p] - (d.F - d.f_d)).norm(), 1e-12 * fs) << p;
+  EXPECT_LT((r.particles.f_open[p] - (d.F - d.f_d)).norm(), 1e-12 * fs) << p;
+  EXPECT_LT((r.particles.t_close[p] - (d.T - d.t_d)).norm(), 1e-12 * ts) << p;
+  EXPECT_LT((r.particles.t_open[p] - (d.T - d.t_d)).norm(), 1e-12 * ts) << p;
+}
+
 }  // namespace
 
 TEST(Sums, SphereCorrectionSolvesItsDampedSystem) {
@@ -102,17 +152,10 @@ TEST(Sums, SphereCorrectionSolvesItsDampedSystem) {
   Scene s = make(m, false);
   const Sums r = evaluate(m, s);
   const Species& ball = m.species[0];
-  const double h = 0.5 * m.dt;
   int touching = 0;
   for (int p = 0; p < kBulk; ++p) {
-    // The pair forces at the guess, and D = sum J^T G J, J = [1, -[b]x], G = gt 1 + (gn - gt) n n^T
-    Vec3 F = Vec3::Zero(), T = Vec3::Zero();
-    Eigen::Matrix<double, 6, 6> D = Eigen::Matrix<double, 6, 6>::Zero();
     for (std::size_t k = 0; k < s.state.pairs.size(); ++k) {
       if (s.state.pairs[k].i != p) continue;
-      ASSERT_EQ(r.pairs.state[k], kTouching);
-      ++touching;
-      const PairResult& q = r.pairs.result[k];
       // The record's branch vectors and dashpots against the geometry and the law: the contact
       // point delta/2 inside each surface on the line of centres; a post is fixed (gammas x 1).
       const int j = s.state.pairs[k].j;
@@ -123,40 +166,18 @@ TEST(Sums, SphereCorrectionSolvesItsDampedSystem) {
       ASSERT_LT((r.pairs.branch(k, false, ball) - b_i).norm(), 1e-14) << "pair " << k;
       ASSERT_LT((r.pairs.branch(k, true, post) - b_j).norm(), 1e-14) << "pair " << k;
       const ContactLaw& law = m.law(s.state.species[p], s.state.species[j]);
-      const auto [damp_n, damp_t] = r.pairs.dashpots[static_cast<std::size_t>(q.dashpots)];
+      const auto [damp_n, damp_t] = r.pairs.dashpots[static_cast<std::size_t>(r.pairs.result[k].dashpots)];
       ASSERT_EQ(damp_n, law.gamma_n);
       ASSERT_EQ(damp_t, law.gamma_t);
-      F += q.f_open;
-      T += b_i.cross(q.f_open);
-      Eigen::Matrix<double, 3, 6> J;
-      J << Eigen::Matrix3d::Identity(), -cross_matrix(b_i);
-      const Eigen::Matrix3d G =
-          damp_t * Eigen::Matrix3d::Identity() + (damp_n - damp_t) * q.normal * q.normal.transpose();
-      D += J.transpose() * G * J;
     }
-    Eigen::Matrix<double, 6, 6> A = h * D;
-    A.diagonal().head<3>().array() += ball.mass;
-    A.diagonal().tail<3>().array() += ball.inertia;
-    Eigen::Matrix<double, 6, 1> rhs;
-    rhs << ball.mass * (s.state.v[p] - s.pred.v[p] + h * m.gravity) + h * F,
-        ball.inertia * (s.state.w[p] - s.pred.w[p]) + h * T;
-    const Eigen::Matrix<double, 6, 1> x = A.fullPivLu().solve(rhs);
-    const Vec3 f_d = (rhs.head<3>() - ball.mass * x.head<3>()) / h;
-    const Vec3 t_d = (rhs.tail<3>() - ball.inertia * x.tail<3>()) / h;
-    const double fs = F.norm() + f_d.norm(), ts = T.norm() + t_d.norm();
-    EXPECT_GT(f_d.norm(), 1e-3 * F.norm()) << p;  // the correction matters here
-    EXPECT_LT((r.particles.f_close[p] - (F - f_d)).norm(), 1e-12 * fs) << p;
-    EXPECT_LT((r.particles.f_open[p] - (F - f_d)).norm(), 1e-12 * fs) << p;
-    EXPECT_LT((r.particles.t_close[p] - (T - t_d)).norm(), 1e-12 * ts) << p;
-    EXPECT_LT((r.particles.t_open[p] - (T - t_d)).norm(), 1e-12 * ts) << p;
+    expect_corrected(r, p, dense_correction(m, s, r, p, ball.inertia * Eigen::Matrix3d::Identity(), touching));
   }
   EXPECT_EQ(touching, 3 * kBulk);
 }
 
-TEST(Sums, SphereResultDoesNotDependOnItsLaneOrBatch) {
-  // The same spheres numbered backwards: each takes another lane among other partners, and its
-  // sums come out the same bit for bit.
-  const Model m = scene();
+// The same bulk particles numbered backwards: each takes another lane among other partners, and
+// its sums come out the same bit for bit.
+void expect_lane_independent(const Model& m) {
   Scene a = make(m, false), b = make(m, true);
   const Sums ra = evaluate(m, a), rb = evaluate(m, b);
   for (int p = 0; p < kBulk; ++p) {
@@ -169,63 +190,21 @@ TEST(Sums, SphereResultDoesNotDependOnItsLaneOrBatch) {
   }
 }
 
+TEST(Sums, SphereResultDoesNotDependOnItsLaneOrBatch) { expect_lane_independent(scene()); }
+
 // A spheroid's correction (SpheroidBatch) against the dense solve, with its world-frame inertia
 // R diag(I_body) R^T and the branch vectors of the pair records.
 TEST(Sums, SpheroidCorrectionSolvesItsDampedSystem) {
   const Model m = scene(true);
   Scene s = make(m, false);
   const Sums r = evaluate(m, s);
-  const Species& grain = m.species[0];
-  const double h = 0.5 * m.dt;
   int touching = 0;
   for (int p = 0; p < kBulk; ++p) {
-    Vec3 F = Vec3::Zero(), T = Vec3::Zero();
-    Eigen::Matrix<double, 6, 6> D = Eigen::Matrix<double, 6, 6>::Zero();
-    for (std::size_t k = 0; k < s.state.pairs.size(); ++k) {
-      if (s.state.pairs[k].i != p) continue;
-      ASSERT_EQ(r.pairs.state[k], kTouching);
-      ++touching;
-      const PairResult& q = r.pairs.result[k];
-      const Vec3 b = r.pairs.branch(k, false, grain);
-      const auto [damp_n, damp_t] = r.pairs.dashpots[static_cast<std::size_t>(q.dashpots)];
-      F += q.f_open;
-      T += b.cross(q.f_open);
-      Eigen::Matrix<double, 3, 6> J;
-      J << Eigen::Matrix3d::Identity(), -cross_matrix(b);
-      const Eigen::Matrix3d G =
-          damp_t * Eigen::Matrix3d::Identity() + (damp_n - damp_t) * q.normal * q.normal.transpose();
-      D += J.transpose() * G * J;
-    }
     const Eigen::Matrix3d R = s.state.q[p].toRotationMatrix();
-    const Eigen::Matrix3d I = R * grain.inertia_body.asDiagonal() * R.transpose();
-    Eigen::Matrix<double, 6, 6> A = h * D;
-    A.topLeftCorner<3, 3>().diagonal().array() += grain.mass;
-    A.bottomRightCorner<3, 3>() += I;
-    Eigen::Matrix<double, 6, 1> rhs;
-    rhs << grain.mass * (s.state.v[p] - s.pred.v[p] + h * m.gravity) + h * F, I * (s.state.w[p] - s.pred.w[p]) + h * T;
-    const Eigen::Matrix<double, 6, 1> x = A.fullPivLu().solve(rhs);
-    const Vec3 f_d = (rhs.head<3>() - grain.mass * x.head<3>()) / h;
-    const Vec3 t_d = (rhs.tail<3>() - I * x.tail<3>()) / h;
-    const double fs = F.norm() + f_d.norm(), ts = T.norm() + t_d.norm();
-    EXPECT_GT(f_d.norm(), 1e-3 * F.norm()) << p;  // the correction matters here
-    EXPECT_GT(t_d.norm(), 1e-3 * T.norm()) << p;
-    EXPECT_LT((r.particles.f_close[p] - (F - f_d)).norm(), 1e-12 * fs) << p;
-    EXPECT_LT((r.particles.f_open[p] - (F - f_d)).norm(), 1e-12 * fs) << p;
-    EXPECT_LT((r.particles.t_close[p] - (T - t_d)).norm(), 1e-12 * ts) << p;
-    EXPECT_LT((r.particles.t_open[p] - (T - t_d)).norm(), 1e-12 * ts) << p;
+    expect_corrected(r, p, dense_correction(m, s, r, p, R * m.species[0].inertia_body.asDiagonal() * R.transpose(),
+                                            touching));
   }
   EXPECT_EQ(touching, 3 * kBulk);
 }
 
-TEST(Sums, SpheroidResultDoesNotDependOnItsLaneOrBatch) {
-  const Model m = scene(true);
-  Scene a = make(m, false), b = make(m, true);
-  const Sums ra = evaluate(m, a), rb = evaluate(m, b);
-  for (int p = 0; p < kBulk; ++p) {
-    const int q = kBulk - 1 - p;
-    ASSERT_EQ(a.state.x[p], b.state.x[q]);
-    EXPECT_EQ(std::memcmp(&ra.particles.f_close[p], &rb.particles.f_close[q], sizeof(Vec3)), 0) << p;
-    EXPECT_EQ(std::memcmp(&ra.particles.t_close[p], &rb.particles.t_close[q], sizeof(Vec3)), 0) << p;
-    EXPECT_EQ(std::memcmp(&ra.particles.t_open[p], &rb.particles.t_open[q], sizeof(Vec3)), 0) << p;
-  }
-}
+TEST(Sums, SpheroidResultDoesNotDependOnItsLaneOrBatch) { expect_lane_independent(scene(true)); }
