@@ -41,6 +41,21 @@ inline Vec3 inverse_inertia_times(const Quat& q, const Vec3& inertia_body, const
   return q * (q.conjugate() * torque).cwiseQuotient(inertia_body);
 }
 
+// A symmetric top about body x (every spheroid: moments I_a about its axis, I_b across): its
+// world-frame inertia is I_b 1 + (I_a - I_b) u u^T with u = q e_x, so products with it and with
+// its inverse need u alone, not two rotations each (the drift and the kick of a spheroid).
+struct AxisInertia {
+  Vec3 u;
+  double i_a, i_b;
+  AxisInertia(const Quat& q, const Vec3& inertia_body)
+      : u(1.0 - 2.0 * (q.y() * q.y() + q.z() * q.z()), 2.0 * (q.x() * q.y() + q.w() * q.z()),
+          2.0 * (q.x() * q.z() - q.w() * q.y())),
+        i_a(inertia_body.x()), i_b(inertia_body.y()) {}
+  static bool applies(const Vec3& inertia_body) { return inertia_body.y() == inertia_body.z(); }
+  Vec3 times(const Vec3& v) const { return i_b * v + ((i_a - i_b) * u.dot(v)) * u; }
+  Vec3 inverse_times(const Vec3& v) const { return v / i_b + ((1.0 / i_a - 1.0 / i_b) * u.dot(v)) * u; }
+};
+
 // Rotational kinetic energy, (1/2) sum_k pi_k^2 / I_k.
 inline double rotational_energy(const Quat& q, const Vec3& inertia_body, const Vec3& L) {
   const Vec3 pi = q.conjugate() * L;
@@ -87,6 +102,21 @@ inline int symmetry_axis(const Vec3& inertia_body) {
   return -1;
 }
 
+// sin x and cos x; for |x| < 2^-5 (a step's turn: |w| dt ~ 1e-4) by their Taylor series to x^9
+// and x^10, whose next terms are below 1e-20 relative, so within an ulp or so of the libm values,
+// without its call.
+inline void sin_cos(double x, double& s, double& c) {
+  if (!(std::abs(x) < 0.03125)) {
+    s = std::sin(x), c = std::cos(x);
+    return;
+  }
+  const double x2 = x * x;  // (the reciprocals are constants: no division)
+  s = x * (1.0 - x2 * (1.0 / 6.0) * (1.0 - x2 * (1.0 / 20.0) * (1.0 - x2 * (1.0 / 42.0) * (1.0 - x2 * (1.0 / 72.0)))));
+  c = 1.0 - x2 * 0.5 *
+                (1.0 - x2 * (1.0 / 12.0) *
+                           (1.0 - x2 * (1.0 / 30.0) * (1.0 - x2 * (1.0 / 56.0) * (1.0 - x2 * (1.0 / 90.0)))));
+}
+
 // Exact free rotation for dt of a symmetric top with symmetry axis k: with e = q e_k (world) and
 // I_perp the other moment, w = L / I_perp + (L.e) (1/I_k - 1/I_perp) e, and L.e stays constant,
 // so q(dt) = turn(L, |L| dt / I_perp) q turn(e_k, (L.e) (1/I_k - 1/I_perp) dt).
@@ -94,14 +124,16 @@ inline void free_rotation_symmetric(int k, Quat& q, const Vec3& inertia_body, co
   const double i_perp = inertia_body[(k + 1) % 3];
   const double l = L.norm();
   const double spin = (q * Vec3::Unit(k)).dot(L) * (1.0 / inertia_body[k] - 1.0 / i_perp);
-  const double half_b = 0.5 * spin * dt;
-  Quat body(std::cos(half_b), 0.0, 0.0, 0.0);
-  body.vec()[k] = std::sin(half_b);
+  double sb, cb;
+  sin_cos(0.5 * spin * dt, sb, cb);
+  Quat body(cb, 0.0, 0.0, 0.0);
+  body.vec()[k] = sb;
   q = q * body;
   if (l > 0.0) {
-    const double half_a = 0.5 * l * dt / i_perp;
-    const Vec3 axis = std::sin(half_a) / l * L;
-    q = Quat(std::cos(half_a), axis.x(), axis.y(), axis.z()) * q;
+    double sa, ca;
+    sin_cos(0.5 * l * dt / i_perp, sa, ca);
+    const Vec3 axis = sa / l * L;
+    q = Quat(ca, axis.x(), axis.y(), axis.z()) * q;
   }
   q.normalize();  // round-off only
 }

@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <random>
 
 using namespace tumbler;
 
@@ -132,4 +133,40 @@ TEST(RigidBody, TorqueChangesAngularMomentumByItsImpulse) {
   // spun up about its body z axis from rest: turned by (1/2) (T/I) t^2
   const double angle = 2.0 * std::atan2(q.z(), q.w());
   EXPECT_NEAR(angle, 0.5 * (2.0 / 0.3) * 1.0, 1e-5);
+}
+
+// The spheroid's shortcuts against the general forms: AxisInertia's products against
+// R diag(I) R^T and its inverse (random orientations, a prolate and an oblate top), sin_cos's
+// series against libm for the small angles of a step and libm itself beyond them.
+TEST(RigidBody, SymmetricTopShortcutsMatchTheGeneralForms) {
+  std::mt19937_64 rng(31);
+  std::normal_distribution<double> g;
+  for (const Vec3 inertia : {Vec3(0.2, 0.7, 0.7), Vec3(0.9, 0.5, 0.5)}) {
+    ASSERT_TRUE(AxisInertia::applies(inertia));
+    for (int k = 0; k < 1000; ++k) {
+      const Quat q = Quat(g(rng), g(rng), g(rng), g(rng)).normalized();
+      const Vec3 v(g(rng), g(rng), g(rng));
+      const Eigen::Matrix3d R = q.toRotationMatrix();
+      const Eigen::Matrix3d I = R * inertia.asDiagonal() * R.transpose();
+      const AxisInertia top(q, inertia);
+      const Eigen::Matrix3d I_inv = R * inertia.cwiseInverse().asDiagonal() * R.transpose();
+      EXPECT_LT((top.times(v) - I * v).norm(), 1e-14 * v.norm()) << k;  // (a few ulps)
+      EXPECT_LT((top.inverse_times(v) - I_inv * v).norm(), 5e-14 * v.norm()) << k;
+    }
+  }
+  EXPECT_FALSE(AxisInertia::applies(Vec3(0.2, 0.5, 0.7)));
+  std::uniform_real_distribution<double> u(-0.03125, 0.03125);
+  for (int k = 0; k < 100000; ++k) {
+    const double x = k == 0 ? 0.0 : k == 1 ? 1e-300 : u(rng);
+    double s, c;
+    sin_cos(x, s, c);
+    EXPECT_LE(std::abs(s - std::sin(x)), 2.3e-16 * std::abs(std::sin(x))) << x;
+    EXPECT_LE(std::abs(c - std::cos(x)), 2.3e-16) << x;
+  }
+  for (const double x : {0.03125, -0.5, 2.0, 100.0}) {
+    double s, c;
+    sin_cos(x, s, c);
+    EXPECT_EQ(s, std::sin(x));
+    EXPECT_EQ(c, std::cos(x));
+  }
 }
