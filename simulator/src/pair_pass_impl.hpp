@@ -31,20 +31,22 @@ namespace {
 constexpr std::size_t kPairChunk = 128;
 
 // A pair with a spheroid: whether its kernel must run this step; false if it was apart at the
-// previous step and the broad phase finds it apart still (its gap bound updated). `d` is
-// x_j - x_i (nearest image), d2 = |d|^2.
-inline bool needs_kernel(const State& state, const double* motion, Pair& pr, const Species& si, const Species& sj,
-                         const Vec3& d, double d2) {
-  if (pr.in_contact) return true;
+// previous step and is certainly apart still (its gap bound updated). Sets d = x_j - x_i (nearest
+// image) where it returns true. The gap bound comes first: it needs no separation, and it spares
+// most apart pairs the positions' loads.
+inline bool needs_kernel(const Model& model, const State& state, const double* motion, Pair& pr, const Species& si,
+                         const Species& sj, Vec3& d) {
   const int i = pr.i, j = pr.j;
-  const double reach = si.radius + sj.radius;  // bounding spheres first
-  if (d2 >= reach * reach) {
-    pr.gap = 0.0;  // no longer tracked: evaluate when the bounding spheres meet again
-    return false;
-  }
-  if (pr.gap > 0.0) {
+  if (!pr.in_contact && pr.gap > 0.0) {
     pr.gap -= motion[i] + motion[j];  // conservative advancement (bound_motion)
     if (pr.gap > 0.0) return false;
+  }
+  d = min_image(model.domain, state.x[i], state.x[j]);
+  if (pr.in_contact) return true;
+  const double reach = si.radius + sj.radius;  // bounding spheres first
+  if (d.squaredNorm() >= reach * reach) {
+    pr.gap = 0.0;  // no longer tracked: evaluate when the bounding spheres meet again
+    return false;
   }
   // The broad phase's bound, kept like the kernel's (keep_gap): a pair whose boxes are apart is
   // tested again only once the bodies may have closed the gap between them.
@@ -79,9 +81,9 @@ constexpr int kNoKernel = -1, kGeneral = -2;
 
 // Spheroid-spheroid pairs. The warm start is the last midway point in i's body frame, so it
 // follows i as it moves and turns.
-inline int stage_spheroid_pair(const State& state, const double* motion, Pair& pr, const Species& si,
-                               const Species& sj, const Vec3& d, double d2, SpheroidPairs& pairs) {
-  if (!needs_kernel(state, motion, pr, si, sj, d, d2)) return kNoKernel;
+inline int stage_spheroid_pair(const Model& model, const State& state, const double* motion, Pair& pr,
+                               const Species& si, const Species& sj, Vec3& d, SpheroidPairs& pairs) {
+  if (!needs_kernel(model, state, motion, pr, si, sj, d)) return kNoKernel;
   if (!pr.has_warm || si.semi_axes.y() != si.semi_axes.z() || sj.semi_axes.y() != sj.semi_axes.z()) return kGeneral;
   const Eigen::Quaterniond& qi = state.q[pr.i];
   return pairs.add(d, qi * pr.warm, spheroid_axis(qi), si.semi_axes.x(), si.semi_axes.y(), spheroid_axis(state.q[pr.j]),
@@ -118,9 +120,9 @@ inline ContactGeometry spheroid_pair_geometry(const State& state, Pair& pr, cons
 
 // Sphere-spheroid pairs. The warm start is the closest point's multiplier t (pose-independent),
 // kept in Pair::warm.x().
-inline int stage_sphere_spheroid(const State& state, const double* motion, Pair& pr, const Species& si,
-                                 const Species& sj, const Vec3& d, double d2, SpheroidPoints& points) {
-  if (!needs_kernel(state, motion, pr, si, sj, d, d2)) return kNoKernel;
+inline int stage_sphere_spheroid(const Model& model, const State& state, const double* motion, Pair& pr,
+                                 const Species& si, const Species& sj, Vec3& d, SpheroidPoints& points) {
+  if (!needs_kernel(model, state, motion, pr, si, sj, d)) return kNoKernel;
   const bool sphere_i = si.is_sphere();
   const Species& e = sphere_i ? sj : si;
   if (e.semi_axes.y() != e.semi_axes.z()) return kGeneral;
@@ -172,13 +174,13 @@ template <PairType T>
 using Batch = std::conditional_t<T == PairType::SphereSpheroid, SpheroidPoints,
                                  std::conditional_t<T == PairType::SpheroidSpheroid, SpheroidPairs, char>>;
 
-// Stages the pairs [m0, m1) of a chunk whose kernel must run (slot[m - m0]: where) and solves
-// them. Out of line: inlined, it made the pass too large for g++ to inline the contact law into it
-// (--param large-function-growth).
+// Stages the pairs [m0, m1) of a chunk whose kernel must run (slot[m - m0]: where; sep[m - m0]:
+// their separations x_j - x_i) and solves them. Out of line: inlined, it made the pass too large
+// for g++ to inline the contact law into it (--param large-function-growth).
 template <class B>
 [[gnu::noinline]] void stage_and_solve(const Model& model, State& state, const double* motion,
-                                       const std::vector<int>* indices, std::size_t m0, std::size_t m1,
-                                       const Vec3* sep, const double* sep2, B& batch, int* slot) {
+                                       const std::vector<int>* indices, std::size_t m0, std::size_t m1, Vec3* sep,
+                                       B& batch, int* slot) {
   batch.clear();
   if constexpr (std::is_same_v<B, SpheroidPairs>) batch.solver = model.solver;
   for (std::size_t m = m0; m < m1; ++m) {
@@ -186,9 +188,9 @@ template <class B>
     const Species& si = model.species[state.species[pr.i]];
     const Species& sj = model.species[state.species[pr.j]];
     if constexpr (std::is_same_v<B, SpheroidPoints>)
-      slot[m - m0] = stage_sphere_spheroid(state, motion, pr, si, sj, sep[m - m0], sep2[m - m0], batch);
+      slot[m - m0] = stage_sphere_spheroid(model, state, motion, pr, si, sj, sep[m - m0], batch);
     else
-      slot[m - m0] = stage_spheroid_pair(state, motion, pr, si, sj, sep[m - m0], sep2[m - m0], batch);
+      slot[m - m0] = stage_spheroid_pair(model, state, motion, pr, si, sj, sep[m - m0], batch);
   }
   batch.solve();
 }
@@ -299,14 +301,16 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
       // The separations first, in a loop of their own whose iterations overlap (the positions'
       // loads, the square roots): in the pair loop each pair's geometry waited on them in turn.
       const std::size_t m0 = queue.begin(chunk), m1 = queue.end(chunk);
-      for (std::size_t m = m0; m < m1; ++m) {
-        const Pair& pr = state.pairs[indices ? static_cast<std::size_t>((*indices)[m]) : m];
-        sep[m - m0] = min_image(model.domain, state.x[pr.i], state.x[pr.j]);
+      if constexpr (T == PairType::SphereSphere) {
+        for (std::size_t m = m0; m < m1; ++m) {
+          const Pair& pr = state.pairs[indices ? static_cast<std::size_t>((*indices)[m]) : m];
+          sep[m - m0] = min_image(model.domain, state.x[pr.i], state.x[pr.j]);
+        }
+        for (std::size_t l = 0; l < m1 - m0; ++l) sep2[l] = sep[l].squaredNorm();
+        sqrt_all(sep2.data(), dist.data(), m1 - m0);
+      } else {  // (the separations of the pairs that need them)
+        stage_and_solve(model, state, motion, indices, m0, m1, sep.data(), *batch, slot.data());
       }
-      for (std::size_t l = 0; l < m1 - m0; ++l) sep2[l] = sep[l].squaredNorm();
-      if constexpr (T == PairType::SphereSphere) sqrt_all(sep2.data(), dist.data(), m1 - m0);
-      if constexpr (T != PairType::SphereSphere)
-        stage_and_solve(model, state, motion, indices, m0, m1, sep.data(), sep2.data(), *batch, slot.data());
       for (std::size_t m = m0; m < m1; ++m) {
         const std::size_t k = indices ? static_cast<std::size_t>((*indices)[m]) : m;
         Pair& pr = state.pairs[k];
