@@ -43,13 +43,8 @@ inline bool needs_kernel(const Model& model, const State& state, const double* m
   }
   d = min_image(model.domain, state.x[i], state.x[j]);
   if (pr.in_contact) return true;
-  const double reach = si.radius + sj.radius;  // bounding spheres first
-  if (d.squaredNorm() >= reach * reach) {
-    pr.gap = 0.0;  // no longer tracked: evaluate when the bounding spheres meet again
-    return false;
-  }
-  // The broad phase's bound, kept like the kernel's (keep_gap): a pair whose boxes are apart is
-  // tested again only once the bodies may have closed the gap between them.
+  // The broad phase's bound (the bounding spheres' gap, else the boxes'), kept like the kernel's
+  // (keep_gap): a pair found apart is tested again only once the bodies may have closed the gap.
   const double bound = pair_gap_bound(si, Pose{state.x[i], state.q[i]}, sj, Pose{state.x[i] + d, state.q[j]});
   if (bound > 0.0) {
     pr.gap = bound;
