@@ -308,6 +308,12 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
       }
       for (std::size_t m = m0; m < m1; ++m) {
         const std::size_t k = indices ? static_cast<std::size_t>((*indices)[m]) : m;
+        if constexpr (T != PairType::SphereSphere) {
+          if (slot[m - m0] == kNoKernel) {  // neither now nor before
+            out.state[k] = kApart;
+            continue;
+          }
+        }
         Pair& pr = state.pairs[k];
         const int i = pr.i, j = pr.j;
         const Species& si = model.species[state.species[i]];
@@ -317,12 +323,10 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         ContactGeometry g;
         if constexpr (T == PairType::SphereSpheroid) {
           const int l = slot[m - m0];
-          if (l == kNoKernel) continue;  // neither now nor before
           g = l == kGeneral ? sphere_spheroid_general(state, pr, si, sj, d, kc)
                             : sphere_spheroid_geometry(state, pr, si, sj, d, *batch, l, kc);
         } else if constexpr (T == PairType::SpheroidSpheroid) {
           const int l = slot[m - m0];
-          if (l == kNoKernel) continue;  // neither now nor before
           g = l == kGeneral || batch->scalar[l] ? spheroid_pair_general(state, model.solver, pr, si, sj, d, kc)
                                                 : spheroid_pair_geometry(state, pr, *batch, l, kc);
         } else if (!sphere_pair_geometry(state, pr, si, sj, d, sep2[m - m0], dist[m - m0], g)) {
