@@ -30,17 +30,12 @@ namespace {
 // taking one costs little and the last ones even out the threads.
 constexpr std::size_t kPairChunk = 128;
 
-// A pair with a spheroid: whether its kernel must run this step; false if it was apart at the
-// previous step and is certainly apart still (its gap bound updated). Sets d = x_j - x_i (nearest
-// image) where it returns true. The gap bound comes first: it needs no separation, and it spares
-// most apart pairs the positions' loads.
-inline bool needs_kernel(const Model& model, const State& state, const double* motion, Pair& pr, const Species& si,
-                         const Species& sj, Vec3& d) {
+// A pair with a spheroid whose gap bound is used up (stage_and_solve): whether its kernel must run
+// this step; false if it was apart at the previous step and the broad phase finds it apart still
+// (its gap bound renewed). Sets d = x_j - x_i (nearest image).
+inline bool needs_kernel(const Model& model, const State& state, Pair& pr, const Species& si, const Species& sj,
+                         Vec3& d) {
   const int i = pr.i, j = pr.j;
-  if (!pr.in_contact && pr.gap > 0.0) {
-    pr.gap -= motion[i] + motion[j];  // conservative advancement (bound_motion)
-    if (pr.gap > 0.0) return false;
-  }
   d = min_image(model.domain, state.x[i], state.x[j]);
   if (pr.in_contact) return true;
   // The broad phase's bound (the bounding spheres' gap, else the boxes'), kept like the kernel's
@@ -76,9 +71,9 @@ constexpr int kNoKernel = -1, kGeneral = -2;
 
 // Spheroid-spheroid pairs. The warm start is the last midway point in i's body frame, so it
 // follows i as it moves and turns.
-inline int stage_spheroid_pair(const Model& model, const State& state, const double* motion, Pair& pr,
-                               const Species& si, const Species& sj, Vec3& d, SpheroidPairs& pairs) {
-  if (!needs_kernel(model, state, motion, pr, si, sj, d)) return kNoKernel;
+inline int stage_spheroid_pair(const Model& model, const State& state, Pair& pr, const Species& si,
+                               const Species& sj, Vec3& d, SpheroidPairs& pairs) {
+  if (!needs_kernel(model, state, pr, si, sj, d)) return kNoKernel;
   if (!pr.has_warm || si.semi_axes.y() != si.semi_axes.z() || sj.semi_axes.y() != sj.semi_axes.z()) return kGeneral;
   const Eigen::Quaterniond& qi = state.q[pr.i];
   return pairs.add(d, qi * pr.warm, spheroid_axis(qi), si.semi_axes.x(), si.semi_axes.y(), spheroid_axis(state.q[pr.j]),
@@ -115,9 +110,9 @@ inline ContactGeometry spheroid_pair_geometry(const State& state, Pair& pr, cons
 
 // Sphere-spheroid pairs. The warm start is the closest point's multiplier t (pose-independent),
 // kept in Pair::warm.x().
-inline int stage_sphere_spheroid(const Model& model, const State& state, const double* motion, Pair& pr,
-                                 const Species& si, const Species& sj, Vec3& d, SpheroidPoints& points) {
-  if (!needs_kernel(model, state, motion, pr, si, sj, d)) return kNoKernel;
+inline int stage_sphere_spheroid(const Model& model, const State& state, Pair& pr, const Species& si,
+                                 const Species& sj, Vec3& d, SpheroidPoints& points) {
+  if (!needs_kernel(model, state, pr, si, sj, d)) return kNoKernel;
   const bool sphere_i = si.is_sphere();
   const Species& e = sphere_i ? sj : si;
   if (e.semi_axes.y() != e.semi_axes.z()) return kGeneral;
@@ -180,12 +175,20 @@ template <class B>
   if constexpr (std::is_same_v<B, SpheroidPairs>) batch.solver = model.solver;
   for (std::size_t m = m0; m < m1; ++m) {
     Pair& pr = state.pairs[indices ? static_cast<std::size_t>((*indices)[m]) : m];
+    // The gap bound first: it needs no separation and no species, and most apart pairs stop here.
+    if (!pr.in_contact && pr.gap > 0.0) {
+      pr.gap -= motion[pr.i] + motion[pr.j];  // conservative advancement (bound_motion)
+      if (pr.gap > 0.0) {
+        slot[m - m0] = kNoKernel;
+        continue;
+      }
+    }
     const Species& si = model.species[state.species[pr.i]];
     const Species& sj = model.species[state.species[pr.j]];
     if constexpr (std::is_same_v<B, SpheroidPoints>)
-      slot[m - m0] = stage_sphere_spheroid(model, state, motion, pr, si, sj, sep[m - m0], batch);
+      slot[m - m0] = stage_sphere_spheroid(model, state, pr, si, sj, sep[m - m0], batch);
     else
-      slot[m - m0] = stage_spheroid_pair(model, state, motion, pr, si, sj, sep[m - m0], batch);
+      slot[m - m0] = stage_spheroid_pair(model, state, pr, si, sj, sep[m - m0], batch);
   }
   batch.solve();
 }
