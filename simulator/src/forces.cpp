@@ -301,7 +301,7 @@ struct SpheroidBatch {
 // Solves a batch (SphereBatch, SpheroidBatch) and takes D dx off each of its particles' closing
 // and opening sums; empties it.
 template <class Batch>
-void apply(Batch& b, double h, ParticleForces& out) {
+[[gnu::always_inline]] inline void apply(Batch& b, double h, ParticleForces& out) {
   if (b.n == 0) return;
   b.solve(h);
   for (int l = 0; l < b.n; ++l) {
@@ -326,9 +326,12 @@ inline void add_cross(Vec3& t, const Vec3& b, const Vec3& f) {
 
 // One bulk particle's sums and its implicit dashpots (accumulate()); Sphere: the particle is a
 // sphere (its contact normals pass through its centre, and its inertia is a scalar).
+// (Inlined into the particle loop: called from two instantiations of it, g++ kept it out of
+// line, and the AR 1 sums took 13 % longer.)
 template <bool Sphere>
-void gather(const Model& model, const State& state, const Predicted& pred, const PairIncidence& inc,
-            const PairForces& pf, int p, ParticleForces& out, SphereBatch& batch, SpheroidBatch& spheroids) {
+[[gnu::always_inline]] inline void gather(const Model& model, const State& state, const Predicted& pred, const PairIncidence& inc,
+            const PairForces& pf, int p, ParticleForces& out,
+            std::conditional_t<Sphere, SphereBatch, SpheroidBatch>& batch) {
   Vec3 fo = Vec3::Zero(), fc = Vec3::Zero(), to = Vec3::Zero(), tc = Vec3::Zero();
   Vec3 fd = Vec3::Zero(), td = Vec3::Zero(), ft = Vec3::Zero(), tt = Vec3::Zero();  // ft, tt: touching pairs
   std::conditional_t<Sphere, SphereDamping, DampingMatrix> damping;
@@ -388,7 +391,7 @@ void gather(const Model& model, const State& state, const Predicted& pred, const
     } else {  // likewise (SpheroidBatch); a spheroid's inertia is symmetric about its axis
       const Vec3 axis = spheroid_axis(state.q[p]);
       const Vec3 rw = SpheroidBatch::inertia_times(sp.inertia_body, axis, state.w[p] - pred.w[p]) + h * tc;
-      spheroids.add(p, damping, sp.mass, sp.inertia_body, axis, rv, rw);
+      batch.add(p, damping, sp.mass, sp.inertia_body, axis, rv, rw);
     }
   }
   out.f_open[p] = fo;
@@ -397,6 +400,43 @@ void gather(const Model& model, const State& state, const Predicted& pred, const
   out.t_close[p] = tc;
   out.f_drift[p] = fd;
   out.t_drift[p] = td;
+}
+
+}  // namespace
+
+namespace {
+
+// accumulate() for a bulk of spheres only (Spheroids false: no spheroid batch in the loop, which
+// made the AR 1 sums 7 % slower) or of both shapes.
+template <bool Spheroids>
+void accumulate_bulk(const Model& model, const State& state, const Predicted& pred, const PairIncidence& inc,
+                     const PairForces& pf, ParticleForces& out, const std::function<void(int, int)>& then) {
+  const int nb = state.n_bulk;
+  const int nt = nb >= kParallelMin ? omp_get_max_threads() : 1;
+  ChunkQueue queue(static_cast<std::size_t>(nb), kParticleChunk, nt);
+  const double h = 0.5 * model.dt;
+#pragma omp parallel num_threads(nt) if (nt > 1)
+  {
+    const int t = omp_get_thread_num();
+    SphereBatch spheres;
+    std::conditional_t<Spheroids, SpheroidBatch, char> spheroids;
+    std::size_t chunk = 0;
+    while (queue.next(t, chunk)) {
+      const auto p0 = static_cast<int>(queue.begin(chunk)), p1 = static_cast<int>(queue.end(chunk));
+      for (int p = p0; p < p1; ++p) {
+        if (!Spheroids || model.species[state.species[p]].is_sphere()) {
+          gather<true>(model, state, pred, inc, pf, p, out, spheres);
+          if (spheres.n == SphereBatch::kLanes) apply(spheres, h, out);
+        } else if constexpr (Spheroids) {
+          gather<false>(model, state, pred, inc, pf, p, out, spheroids);
+          if (spheroids.n == SpheroidBatch::kLanes) apply(spheroids, h, out);
+        }
+      }
+      apply(spheres, h, out);
+      if constexpr (Spheroids) apply(spheroids, h, out);
+      if (then) then(p0, p1);
+    }
+  }
 }
 
 }  // namespace
@@ -410,31 +450,8 @@ void accumulate(const Model& model, const State& state, const Predicted& pred, c
   out.t_close.resize(nb);
   out.f_drift.resize(nb);
   out.t_drift.resize(nb);
-  const int nt = nb >= kParallelMin ? omp_get_max_threads() : 1;
-  ChunkQueue queue(static_cast<std::size_t>(nb), kParticleChunk, nt);
-  const double h = 0.5 * model.dt;
-#pragma omp parallel num_threads(nt) if (nt > 1)
-  {
-    const int t = omp_get_thread_num();
-    SphereBatch batch;
-    SpheroidBatch spheroids;
-    std::size_t chunk = 0;
-    while (queue.next(t, chunk)) {
-      const auto p0 = static_cast<int>(queue.begin(chunk)), p1 = static_cast<int>(queue.end(chunk));
-      for (int p = p0; p < p1; ++p) {
-        if (model.species[state.species[p]].is_sphere()) {
-          gather<true>(model, state, pred, inc, pf, p, out, batch, spheroids);
-          if (batch.n == SphereBatch::kLanes) apply(batch, h, out);
-        } else {
-          gather<false>(model, state, pred, inc, pf, p, out, batch, spheroids);
-          if (spheroids.n == SpheroidBatch::kLanes) apply(spheroids, h, out);
-        }
-      }
-      apply(batch, h, out);
-      apply(spheroids, h, out);
-      if (then) then(p0, p1);
-    }
-  }
+  if (model.all_spheres()) accumulate_bulk<false>(model, state, pred, inc, pf, out, then);
+  else accumulate_bulk<true>(model, state, pred, inc, pf, out, then);
 }
 
 }  // namespace tumbler
