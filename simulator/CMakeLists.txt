@@ -11,7 +11,7 @@ target_compile_definitions(tumbler_sim PUBLIC ${HDF5_C_DEFINITIONS}
 add_executable(tumbler-sim src/main.cpp)
 target_link_libraries(tumbler-sim PRIVATE tumbler_sim CLI11::CLI11)
 
-# The batched spheroid closest points (SpheroidPoints) are vectorised only where std::sqrt need not
-# set errno (it never does here: its arguments are sums of squares); the roots are the same.
+# The batched spheroid kernels (SpheroidPoints, SpheroidPairs) are vectorised only where std::sqrt
+# need not set errno (it never does here: its arguments are sums of squares); the roots are the same.
 set_source_files_properties(src/kernel_sphere_ellipsoid.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
 set_source_files_properties(src/kernel_ellipsoid_ellipsoid.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)

@@ -141,7 +141,7 @@ TEST(RigidBody, TorqueChangesAngularMomentumByItsImpulse) {
 TEST(RigidBody, SymmetricTopShortcutsMatchTheGeneralForms) {
   std::mt19937_64 rng(31);
   std::normal_distribution<double> g;
-  for (const Vec3 inertia : {Vec3(0.2, 0.7, 0.7), Vec3(0.9, 0.5, 0.5)}) {
+  for (const Vec3& inertia : {Vec3(0.2, 0.7, 0.7), Vec3(0.9, 0.5, 0.5)}) {
     ASSERT_TRUE(AxisInertia::applies(inertia));
     for (int k = 0; k < 1000; ++k) {
       const Quat q = Quat(g(rng), g(rng), g(rng), g(rng)).normalized();
