@@ -33,14 +33,11 @@ void drift(const Model& model, State& state, Predicted& pred, int p0, int p1, Di
       // the free rotation for dt (rigid_body.hpp: exact for a spheroid, a symmetric top;
       // gyroscopic term included), and w from the new orientation: the second half kick is in
       // kick().
-      const bool top = AxisInertia::applies(s.inertia_body);
-      const Vec3 L = top ? AxisInertia(state.q[p], s.inertia_body).times(state.w[p])
-                         : angular_momentum(state.q[p], s.inertia_body, state.w[p]);
+      const Vec3 L = AxisInertia(state.q[p], s.inertia_body).times(state.w[p]);
       const double turn = state.turn[p].norm();  // the last step's missed turn (kick()), L kept
       if (turn > 0.0) state.q[p] = (Quat(Eigen::AngleAxisd(turn, state.turn[p] / turn)) * state.q[p]).normalized();
       free_rotation(state.q[p], s.inertia_body, L, dt);
-      state.w[p] = top ? AxisInertia(state.q[p], s.inertia_body).inverse_times(L)
-                       : angular_velocity(state.q[p], s.inertia_body, L);
+      state.w[p] = AxisInertia(state.q[p], s.inertia_body).inverse_times(L);
     }
     Vec3& x = state.x[p];
     x += dt * state.v[p] + state.shift[p];
@@ -139,16 +136,10 @@ void kick(const Model& model, const KickFactors& k, State& state, const Particle
     state.v[p] += h * accel(model, s, pf.f_close[p]);
     state.shift[p] = (c / s.mass) * pf.f_drift[p];
     state.a[p] = accel(model, s, pf.f_open[p]);
-    if (AxisInertia::applies(s.inertia_body)) {
-      const AxisInertia inertia(state.q[p], s.inertia_body);
-      state.turn[p] = c * inertia.inverse_times(pf.t_drift[p]);
-      state.w[p] += h * inertia.inverse_times(pf.t_close[p]);
-      state.alpha[p] = inertia.inverse_times(pf.t_open[p]);
-    } else {
-      state.turn[p] = c * inverse_inertia_times(state.q[p], s.inertia_body, pf.t_drift[p]);
-      state.w[p] += h * angular_accel(s, state.q[p], pf.t_close[p]);
-      state.alpha[p] = angular_accel(s, state.q[p], pf.t_open[p]);
-    }
+    const AxisInertia inertia(state.q[p], s.inertia_body);  // (a spheroid: symmetric about body x)
+    state.turn[p] = c * inertia.inverse_times(pf.t_drift[p]);
+    state.w[p] += h * inertia.inverse_times(pf.t_close[p]);
+    state.alpha[p] = inertia.inverse_times(pf.t_open[p]);
   }
 }
 

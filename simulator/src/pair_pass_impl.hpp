@@ -65,8 +65,9 @@ inline bool sphere_pair_geometry(const State& state, Pair& pr, const Species& si
 
 // Pairs with a spheroid: the pairs of a chunk whose kernel must run are staged in a batch
 // (SpheroidPoints, SpheroidPairs) and solved at once, vectorised; slot[m] is pair m's place
-// there, or kNoKernel (apart), or kGeneral (the kernel itself: a spheroid that is not symmetric
-// about its x axis, a pair without a warm start, or one the batch left to it).
+// there, or kNoKernel (apart), or kGeneral (spheroid pairs: the kernel itself, for a pair without
+// a warm start or one the batch left to it). Every spheroid is symmetric about its x axis
+// (Simulation checks it).
 constexpr int kNoKernel = -1, kGeneral = -2;
 
 // Spheroid-spheroid pairs. The warm start is the last midway point in i's body frame, so it
@@ -74,7 +75,7 @@ constexpr int kNoKernel = -1, kGeneral = -2;
 inline int stage_spheroid_pair(const Model& model, const State& state, Pair& pr, const Species& si,
                                const Species& sj, Vec3& d, SpheroidPairs& pairs) {
   if (!needs_kernel(model, state, pr, si, sj, d)) return kNoKernel;
-  if (!pr.has_warm || si.semi_axes.y() != si.semi_axes.z() || sj.semi_axes.y() != sj.semi_axes.z()) return kGeneral;
+  if (!pr.has_warm) return kGeneral;
   const Eigen::Quaterniond& qi = state.q[pr.i];
   return pairs.add(d, qi * pr.warm, spheroid_axis(qi), si.semi_axes.x(), si.semi_axes.y(), spheroid_axis(state.q[pr.j]),
                    sj.semi_axes.x(), sj.semi_axes.y());
@@ -115,24 +116,9 @@ inline int stage_sphere_spheroid(const Model& model, const State& state, Pair& p
   if (!needs_kernel(model, state, pr, si, sj, d)) return kNoKernel;
   const bool sphere_i = si.is_sphere();
   const Species& e = sphere_i ? sj : si;
-  if (e.semi_axes.y() != e.semi_axes.z()) return kGeneral;
   const Vec3 y = sphere_i ? Vec3(-d) : d;  // the sphere's centre from the spheroid's
   return points.add(y, spheroid_axis(state.q[sphere_i ? pr.j : pr.i]), e.semi_axes.x(), e.semi_axes.y(),
                     pr.has_warm ? pr.warm.x() : std::numeric_limits<double>::quiet_NaN());
-}
-// The contact of a sphere-spheroid pair by the kernel itself (kGeneral).
-inline ContactGeometry sphere_spheroid_general(const State& state, Pair& pr, const Species& si, const Species& sj,
-                                               const Vec3& d, KernelCounters& kc) {
-  const Pose a{state.x[pr.i], state.q[pr.i]}, b{state.x[pr.i] + d, state.q[pr.j]};
-  PairCall call;
-  if (pr.has_warm) call.multiplier = pr.warm.x();
-  const ContactGeometry g =
-      si.is_sphere() ? kernel_sphere_spheroid(si, a, sj, b, call) : kernel_spheroid_sphere(si, a, sj, b, call);
-  pr.warm.x() = call.multiplier;
-  pr.has_warm = std::isfinite(call.multiplier);
-  kc.add(call);
-  keep_gap(pr, g);
-  return g;
 }
 // The contact of staged point l (as kernel_sphere_spheroid / kernel_spheroid_sphere).
 inline ContactGeometry sphere_spheroid_geometry(const State& state, Pair& pr, const Species& si, const Species& sj,
@@ -325,9 +311,7 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         out.state[k] = kApart;
         ContactGeometry g;
         if constexpr (T == PairType::SphereSpheroid) {
-          const int l = slot[m - m0];
-          g = l == kGeneral ? sphere_spheroid_general(state, pr, si, sj, d, kc)
-                            : sphere_spheroid_geometry(state, pr, si, sj, d, *batch, l, kc);
+          g = sphere_spheroid_geometry(state, pr, si, sj, d, *batch, slot[m - m0], kc);
         } else if constexpr (T == PairType::SpheroidSpheroid) {
           const int l = slot[m - m0];
           g = l == kGeneral || batch->scalar[l] ? spheroid_pair_general(state, model.solver, pr, si, sj, d, kc)

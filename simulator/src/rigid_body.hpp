@@ -50,7 +50,6 @@ struct AxisInertia {
   double i_a, i_b;
   AxisInertia(const Quat& q, const Vec3& inertia_body)
       : u(spheroid_axis(q)), i_a(inertia_body.x()), i_b(inertia_body.y()) {}
-  static bool applies(const Vec3& inertia_body) { return inertia_body.y() == inertia_body.z(); }
   Vec3 times(const Vec3& v) const { return i_b * v + ((i_a - i_b) * u.dot(v)) * u; }
   Vec3 inverse_times(const Vec3& v) const { return v / i_b + ((1.0 / i_a - 1.0 / i_b) * u.dot(v)) * u; }
 };

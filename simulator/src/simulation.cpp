@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <limits>
 #include <mutex>
+#include <stdexcept>
 
 namespace tumbler {
 
@@ -41,6 +42,11 @@ void keep_freed_memory() {
 
 Simulation::Simulation(Model model, State state) : model_(std::move(model)), state_(std::move(state)) {
   keep_freed_memory();
+  // The spheroid passes and the integrator take every spheroid as symmetric about its x axis (b = c,
+  // and so I_y = I_z), as model.hpp defines it.
+  for (const Species& s : model_.species)
+    if (!s.is_sphere() && (s.semi_axes.y() != s.semi_axes.z() || s.inertia_body.y() != s.inertia_body.z()))
+      throw std::invalid_argument("species '" + s.name + "': a spheroid must be symmetric about its x axis (b = c)");
   const int ns = model_.n_species();
   for (int a = 0; a < ns; ++a)
     for (int b = 0; b < ns; ++b) {

@@ -142,7 +142,6 @@ TEST(RigidBody, SymmetricTopShortcutsMatchTheGeneralForms) {
   std::mt19937_64 rng(31);
   std::normal_distribution<double> g;
   for (const Vec3& inertia : {Vec3(0.2, 0.7, 0.7), Vec3(0.9, 0.5, 0.5)}) {
-    ASSERT_TRUE(AxisInertia::applies(inertia));
     for (int k = 0; k < 1000; ++k) {
       const Quat q = Quat(g(rng), g(rng), g(rng), g(rng)).normalized();
       const Vec3 v(g(rng), g(rng), g(rng));
@@ -154,7 +153,6 @@ TEST(RigidBody, SymmetricTopShortcutsMatchTheGeneralForms) {
       EXPECT_LT((top.inverse_times(v) - I_inv * v).norm(), 5e-14 * v.norm()) << k;
     }
   }
-  EXPECT_FALSE(AxisInertia::applies(Vec3(0.2, 0.5, 0.7)));
   std::uniform_real_distribution<double> u(-0.03125, 0.03125);
   for (int k = 0; k < 100000; ++k) {
     const double x = k == 0 ? 0.0 : k == 1 ? 1e-300 : u(rng);

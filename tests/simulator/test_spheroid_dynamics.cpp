@@ -397,3 +397,16 @@ TEST(SpheroidOnSupports, DiscOnBeadsUnderItsRimComesToRest) {
     EXPECT_LT(st.w[0].norm(), 1e-8) << n_beads << " beads";
   }
 }
+
+// The spheroid passes and the integrator rely on every spheroid being symmetric about its x axis;
+// a species that is not (here made by hand: scenes build spheroids from AR only) is refused.
+TEST(SpheroidSpecies, NotSymmetricAboutItsAxisIsRefused) {
+  Species lopsided = spheroid("lopsided", 2.0, 0.5, 1.0);
+  lopsided.semi_axes.z() *= 0.9;
+  const Model m = box_model({lopsided}, law_from(0.5, 0.05, 0.0, 0.5), 1e-3, Vec3(-5, -5, -5), Vec3(5, 5, 5),
+                            {true, true, true}, Vec3::Zero(), 1.0);
+  EXPECT_THROW(Simulation(m, State{}), std::invalid_argument);
+  const Model ok = box_model({spheroid("grain", 2.0, 0.5, 1.0)}, law_from(0.5, 0.05, 0.0, 0.5), 1e-3,
+                             Vec3(-5, -5, -5), Vec3(5, 5, 5), {true, true, true}, Vec3::Zero(), 1.0);
+  EXPECT_NO_THROW(Simulation(ok, State{}));
+}
