@@ -274,18 +274,18 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
     long my_pair = -1;
     KernelCounters kc;
     std::size_t chunk = 0;
-    std::array<Vec3, kPairChunk> sep;  // the chunk's separations x_j - x_i, their squares and lengths
-    std::array<double, kPairChunk> sep2, dist{};  // (dist: sphere pairs only)
+    std::array<Vec3, kPairChunk> sep;  // the chunk's separations x_j - x_i
+    std::array<double, kPairChunk> sep2, dist{};  // sphere pairs: their squares and lengths
     // pairs with a spheroid: the chunk's kernels, solved together
     std::unique_ptr<Batch<T>> batch;
     if constexpr (T != PairType::SphereSphere) batch.reset(new Batch<T>);  // (not make_unique: nothing to zero)
     std::array<int, kPairChunk> slot;
     while (queue.next(t, chunk)) {
       double elastic_energy = 0.0, wall_power = 0.0;
-      // The separations first, in a loop of their own whose iterations overlap (the positions'
-      // loads, the square roots): in the pair loop each pair's geometry waited on them in turn.
       const std::size_t m0 = queue.begin(chunk), m1 = queue.end(chunk);
       if constexpr (T == PairType::SphereSphere) {
+        // The separations first, in a loop of their own whose iterations overlap (the positions'
+        // loads, the square roots): in the pair loop each pair's geometry waited on them in turn.
         for (std::size_t m = m0; m < m1; ++m) {
           const Pair& pr = state.pairs[indices ? static_cast<std::size_t>((*indices)[m]) : m];
           sep[m - m0] = min_image(model.domain, state.x[pr.i], state.x[pr.j]);
