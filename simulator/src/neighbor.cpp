@@ -47,6 +47,10 @@ bool list_needs_rebuild(const Model& model, const State& state, int farthest, co
 
 namespace {
 
+struct IdPair {
+  std::int32_t i, j;
+};
+
 // Uniform grid over the domain; along open axes, particles beyond the domain fall in the edge
 // cells (so nothing is ever lost, only checked against more candidates).
 struct Grid {
@@ -79,27 +83,34 @@ Grid make_grid(const Domain& d, double cell) {
   return g;
 }
 
-// The new list (sorted by (i, j)) takes each old pair's history where both lists hold the pair.
-// An old pair still in contact that the new list lacks (its bodies separated by more than the
-// skin within the step, which a skin below the step's relative displacement allows) is kept, so
-// that its opening step is integrated like any other.
-void carry_history(const std::vector<Pair>& old_pairs, std::vector<Pair>& pairs) {
-  auto before = [](const Pair& a, const Pair& b) { return a.i < b.i || (a.i == b.i && a.j < b.j); };
-  std::vector<Pair> kept;  // old contacts the new list lacks, in (i, j) order
+// The new list from its (i, j) candidates (sorted), each pair written once: a pair both lists
+// hold takes the old one's history (spring, forces, warm start, gap). An old pair still in
+// contact that the new list lacks (its bodies separated by more than the skin within the step,
+// which a skin below the step's relative displacement allows) is kept, so that its opening step is
+// integrated like any other. (Built as Pairs and then merged, the list was copied three times:
+// half of the build's time.)
+std::vector<Pair> merge_history(const std::vector<Pair>& old_pairs, const std::vector<std::vector<IdPair>>& fresh) {
+  std::size_t total = 0;
+  for (const auto& v : fresh) total += v.size();
+  std::vector<Pair> pairs;
+  pairs.reserve(total + 64);
+  auto before = [](const Pair& a, const IdPair& b) { return a.i < b.i || (a.i == b.i && a.j < b.j); };
   std::size_t o = 0;
-  for (Pair& p : pairs) {
-    for (; o < old_pairs.size() && before(old_pairs[o], p); ++o)
-      if (old_pairs[o].in_contact) kept.push_back(old_pairs[o]);
-    if (o < old_pairs.size() && old_pairs[o].i == p.i && old_pairs[o].j == p.j) {
-      p = old_pairs[o++];  // same i and j: the whole history (spring, forces, warm start)
+  for (const auto& v : fresh)
+    for (const IdPair& p : v) {
+      for (; o < old_pairs.size() && before(old_pairs[o], p); ++o)
+        if (old_pairs[o].in_contact) pairs.push_back(old_pairs[o]);
+      if (o < old_pairs.size() && old_pairs[o].i == p.i && old_pairs[o].j == p.j) {
+        pairs.push_back(old_pairs[o++]);
+      } else {
+        Pair& q = pairs.emplace_back();
+        q.i = p.i;
+        q.j = p.j;
+      }
     }
-  }
   for (; o < old_pairs.size(); ++o)
-    if (old_pairs[o].in_contact) kept.push_back(old_pairs[o]);
-  if (kept.empty()) return;
-  std::vector<Pair> merged(pairs.size() + kept.size());
-  std::merge(pairs.begin(), pairs.end(), kept.begin(), kept.end(), merged.begin(), before);
-  pairs.swap(merged);
+    if (old_pairs[o].in_contact) pairs.push_back(old_pairs[o]);
+  return pairs;
 }
 
 }  // namespace
@@ -214,32 +225,21 @@ void build_list(const Model& model, State& state) {
   };
 
   const int n_threads = nb >= kParallelMin ? omp_get_max_threads() : 1;
-  std::vector<std::vector<Pair>> per_thread(n_threads);
+  std::vector<std::vector<IdPair>> per_thread(n_threads);
 #pragma omp parallel num_threads(n_threads)
   {
     const int t = omp_get_thread_num();
     const int i0 = static_cast<int>(static_cast<long>(nb) * t / n_threads);
     const int i1 = static_cast<int>(static_cast<long>(nb) * (t + 1) / n_threads);
-    std::vector<Pair>& mine = per_thread[t];
+    std::vector<IdPair>& mine = per_thread[t];
     mine.reserve(static_cast<std::size_t>(i1 - i0) * 8);
     std::vector<int> js;
     for (int i = i0; i < i1; ++i) {
       candidates(i, js);
-      for (int j : js) {
-        Pair p;
-        p.i = i;
-        p.j = j;
-        mine.push_back(p);
-      }
+      for (int j : js) mine.push_back({i, j});
     }
   }
-  std::vector<Pair> pairs;
-  std::size_t total = 0;
-  for (const auto& v : per_thread) total += v.size();
-  pairs.reserve(total);
-  for (const auto& v : per_thread) pairs.insert(pairs.end(), v.begin(), v.end());
-  carry_history(state.pairs, pairs);
-  state.pairs = std::move(pairs);
+  state.pairs = merge_history(state.pairs, per_thread);
   state.x_at_build = state.x;
   state.list_valid = true;
 }
