@@ -324,10 +324,11 @@ inline void add_cross(Vec3& t, const Vec3& b, const Vec3& f) {
 }
 
 // One bulk particle's sums and its implicit dashpots (accumulate()); Sphere: the particle is a
-// sphere (its contact normals pass through its centre, and its inertia is a scalar).
+// sphere (its contact normals pass through its centre, and its inertia is a scalar); Compact: the
+// bed is mixed (see below).
 // (Inlined into the particle loop: called from two instantiations of it, g++ kept it out of
 // line, and the AR 1 sums took 13 % longer.)
-template <bool Sphere>
+template <bool Sphere, bool Compact>
 [[gnu::always_inline]] inline void gather(const Model& model, const State& state, const Predicted& pred, const PairIncidence& inc,
             const PairForces& pf, int p, ParticleForces& out,
             std::conditional_t<Sphere, SphereBatch, SpheroidBatch>& batch) {
@@ -337,11 +338,10 @@ template <bool Sphere>
   bool damped = false;
   const Species& sp = model.species[state.species[p]];
   const double radius = sp.radius;  // (spheres)
-  for (int e = inc.start[p]; e < inc.start[p + 1]; ++e) {
-    const int k = inc.entry[e] >> 1;
+  auto visit = [&](int entry) {  // a pair not apart
+    const int k = entry >> 1;
+    const bool is_j = entry & 1;
     const unsigned char s = pf.state[k];
-    if (s == kApart) continue;
-    const bool is_j = inc.entry[e] & 1;
     const PairResult& r = pf.result[k];
     Vec3 b;
     if constexpr (Sphere) b = sphere_branch(r, is_j, radius);
@@ -357,7 +357,7 @@ template <bool Sphere>
         else add_damping(damping, damp_n, damp_t, r.normal, b);
         damped = true;
       }
-      continue;
+      return;
     }
     const Vec3 f_close = sign * pf.f_close[k], f_drift = sign * pf.f_drift[k];
     fc += f_close;
@@ -369,6 +369,27 @@ template <bool Sphere>
       fo += f_open;
       add_cross(to, b, f_open);
     }
+  };
+  const int end = inc.start[p + 1];
+  if constexpr (Compact) {
+    // The entries of pairs not apart, a block at a time, compacted without a branch: in a mixed
+    // bed about a quarter of the listed pairs touch, as good as at random, and a test per entry
+    // was often mispredicted (AR 2.5, one thread: the sums 0.297 -> 0.263 ms/step). In a bed of
+    // spheres alone, where half touch, compacting was slower (AR 1: 0.126 -> 0.140), so it keeps
+    // the test.
+    constexpr int kBlock = 32;
+    int live[kBlock];
+    for (int e0 = inc.start[p]; e0 < end; e0 += kBlock) {
+      int n_live = 0;
+      for (int e = e0; e < std::min(e0 + kBlock, end); ++e) {
+        live[n_live] = inc.entry[e];
+        n_live += pf.state[inc.entry[e] >> 1] != kApart;
+      }
+      for (int c = 0; c < n_live; ++c) visit(live[c]);
+    }
+  } else {
+    for (int e = inc.start[p]; e < end; ++e)
+      if (pf.state[inc.entry[e] >> 1] != kApart) visit(inc.entry[e]);
   }
   fc += ft, fo += ft, tc += tt, to += tt;
   if (damped) {
@@ -424,10 +445,10 @@ void accumulate_bulk(const Model& model, const State& state, const Predicted& pr
       const auto p0 = static_cast<int>(queue.begin(chunk)), p1 = static_cast<int>(queue.end(chunk));
       for (int p = p0; p < p1; ++p) {
         if (!Spheroids || model.species[state.species[p]].is_sphere()) {
-          gather<true>(model, state, pred, inc, pf, p, out, spheres);
+          gather<true, Spheroids>(model, state, pred, inc, pf, p, out, spheres);
           if (spheres.n == SphereBatch::kLanes) apply(spheres, h, out);
         } else if constexpr (Spheroids) {
-          gather<false>(model, state, pred, inc, pf, p, out, spheroids);
+          gather<false, true>(model, state, pred, inc, pf, p, out, spheroids);
           if (spheroids.n == SpheroidBatch::kLanes) apply(spheroids, h, out);
         }
       }
