@@ -35,13 +35,7 @@ void PairClasses::build(const Model& model, const State& state) {
 void bound_motion(const Model& model, const State& state, PairForces& out) {
   const int n = state.n();
   out.motion.resize(static_cast<std::size_t>(n));
-  const double dt = model.dt;
-  for (int p = 0; p < n; ++p) {
-    const Species& s = model.species[state.species[p]];
-    double m = dt * state.v[p].norm() + state.shift[p].norm();
-    if (!s.is_sphere()) m += s.radius * (1.01 * dt * state.w[p].norm() + state.turn[p].norm());
-    out.motion[static_cast<std::size_t>(p)] = m;
-  }
+  for (int p = 0; p < n; ++p) out.motion[static_cast<std::size_t>(p)] = surface_motion(model, state, p);
 }
 
 ForceCounters compute_pair_forces(const Model& model, State& state, const Predicted& pred, PairType type,

@@ -145,7 +145,16 @@ struct ForceCounters {
   double wall_power = 0.0;      // sum over contacts with fixed bodies of F_i . (wall velocity at the point)
 };
 
-// Fills out.motion for the coming step; pairs with a spheroid need it (compute_pair_forces).
+// Particle p's entry of PairForces::motion, from its drift velocities (state.v, w: v_{n+1/2}) and
+// the drift missed at the last step (shift, turn).
+inline double surface_motion(const Model& model, const State& state, int p) {
+  const Species& s = model.species[state.species[p]];
+  double m = model.dt * state.v[p].norm() + state.shift[p].norm();
+  if (!s.is_sphere()) m += s.radius * (1.01 * model.dt * state.w[p].norm() + state.turn[p].norm());
+  return m;
+}
+// Fills out.motion for the coming step; pairs with a spheroid need it (compute_pair_forces). A
+// step's drift fills it as it goes (drift_and_predict); this is for a state not reached by one.
 void bound_motion(const Model& model, const State& state, PairForces& out);
 // Evaluate the pairs of one type (in parallel), or every pair when `indices` is null (all of
 // them of that type); updates each pair's history (xi, f_prev, in_contact, warm start, gap).

@@ -19,8 +19,9 @@ inline void predict_one(const State& state, Predicted& pred, int p, double h) {
   pred.w[p] = state.w[p] + h * state.alpha[p];
 }
 
-// The drift of bulk particles [p0, p1), and their predictions (predict_one).
-void drift(const Model& model, State& state, Predicted& pred, int p0, int p1, Displacements& mine) {
+// The drift of bulk particles [p0, p1), and their predictions (predict_one) and, if `motion` is
+// given, their motion bounds.
+void drift(const Model& model, State& state, Predicted& pred, int p0, int p1, Displacements& mine, double* motion) {
   const double dt = model.dt, h = 0.5 * model.dt;
   const Domain& d = model.domain;
   const bool listed = state.list_valid;
@@ -49,6 +50,7 @@ void drift(const Model& model, State& state, Predicted& pred, int p0, int p1, Di
     }
     if (listed) mine.add(displacement2(d, state, p));
     predict_one(state, pred, p, h);
+    if (motion) motion[p] = surface_motion(model, state, p);
   }
 }
 }  // namespace
@@ -75,7 +77,8 @@ void predict(const Model& model, const State& state, Predicted& pred) {
   for (int p = 0; p < nb; ++p) predict_one(state, pred, p, h);
 }
 
-Displacements drift_and_predict(const Model& model, State& state, double wall_angle, Predicted& pred) {
+Displacements drift_and_predict(const Model& model, State& state, double wall_angle, Predicted& pred,
+                                std::vector<double>* motion) {
   state.wall_angle = wall_angle;
   pred.v.resize(state.n_bulk);
   pred.w.resize(state.n_bulk);
@@ -85,13 +88,21 @@ Displacements drift_and_predict(const Model& model, State& state, double wall_an
   const int nt = state.n_bulk >= kParallelMin ? omp_get_max_threads() : 1;
   ChunkQueue queue(static_cast<std::size_t>(state.n_bulk), kParticleChunk, nt);
   Displacements moved;
+  const int n = state.n();
+  if (motion) motion->resize(static_cast<std::size_t>(n));
+  double* const bound = motion ? motion->data() : nullptr;
 #pragma omp parallel num_threads(nt) if (nt > 1)
   {
     move_wall(model, state);
+    if (bound) {  // the same static split as move_wall's: each thread reads the v and w it wrote
+#pragma omp for schedule(static) nowait
+      for (int p = state.n_bulk; p < n; ++p) bound[p] = surface_motion(model, state, p);
+    }
     Displacements mine;
     std::size_t chunk = 0;
     while (queue.next(omp_get_thread_num(), chunk))
-      drift(model, state, pred, static_cast<int>(queue.begin(chunk)), static_cast<int>(queue.end(chunk)), mine);
+      drift(model, state, pred, static_cast<int>(queue.begin(chunk)), static_cast<int>(queue.end(chunk)), mine,
+            bound);
 #pragma omp critical(tumbler_displacements)
     moved.merge(mine);
   }

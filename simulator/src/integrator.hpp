@@ -27,8 +27,10 @@ void predict(const Model& model, const State& state, Predicted& pred);
 // The drift, move_wall and predict in one parallel region, the wall at `wall_angle` (the angle
 // of t_{n+1}), the bulk in chunks with stealing (chunk_queue.hpp); returns the bulk's
 // displacements since the list was built (list_needs_rebuild; the two largest are exact values,
-// so the threads' merge order does not matter).
-Displacements drift_and_predict(const Model& model, State& state, double wall_angle, Predicted& pred);
+// so the threads' merge order does not matter). If `motion` is given, it is sized [n] and filled
+// with every particle's motion bound for the step (PairForces::motion), as bound_motion() would.
+Displacements drift_and_predict(const Model& model, State& state, double wall_angle, Predicted& pred,
+                                std::vector<double>* motion = nullptr);
 // The kick of bulk particles [p0, p1) from their sums (serial; accumulate() runs it on each chunk
 // of particles it has summed). KickFactors: per species 1/m and (spheres) 1/I, dt/2, dt^2/2.
 struct KickFactors {

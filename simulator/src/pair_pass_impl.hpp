@@ -151,32 +151,41 @@ using Batch = std::conditional_t<T == PairType::SphereSpheroid, SpheroidPoints,
                                  std::conditional_t<T == PairType::SpheroidSpheroid, SpheroidPairs, char>>;
 
 // Stages the pairs [m0, m1) of a chunk whose kernel must run (slot[m - m0]: where; sep[m - m0]:
-// their separations x_j - x_i) and solves them. Out of line: inlined, it made the pass too large
-// for g++ to inline the contact law into it (--param large-function-growth).
+// their separations x_j - x_i) and solves them; returns how many there are, their m - m0 in
+// live[], ascending. Out of line: inlined, it made the pass too large for g++ to inline the
+// contact law into it (--param large-function-growth).
 template <class B>
-[[gnu::noinline]] void stage_and_solve(const Model& model, State& state, const double* motion,
-                                       const std::vector<int>* indices, std::size_t m0, std::size_t m1, Vec3* sep,
-                                       B& batch, int* slot) {
+[[gnu::noinline]] std::size_t stage_and_solve(const Model& model, State& state, const double* motion,
+                                              const std::vector<int>* indices, std::size_t m0, std::size_t m1,
+                                              Vec3* sep, B& batch, int* slot, int* live) {
   batch.clear();
   if constexpr (std::is_same_v<B, SpheroidPairs>) batch.solver = model.solver;
+  // The gap bounds first: they need no separation and no species, and most apart pairs stop here.
+  // Which do is as good as random, so the pairs left are compacted without a branch per pair.
+  std::size_t n_left = 0;
   for (std::size_t m = m0; m < m1; ++m) {
     Pair& pr = state.pairs[indices ? static_cast<std::size_t>((*indices)[m]) : m];
-    // The gap bound first: it needs no separation and no species, and most apart pairs stop here.
-    if (!pr.in_contact && pr.gap > 0.0) {
-      pr.gap -= motion[pr.i] + motion[pr.j];  // conservative advancement (bound_motion)
-      if (pr.gap > 0.0) {
-        slot[m - m0] = kNoKernel;
-        continue;
-      }
-    }
+    const bool bounded = !pr.in_contact && pr.gap > 0.0;
+    const double gap = pr.gap - (motion[pr.i] + motion[pr.j]);  // conservative advancement (bound_motion)
+    pr.gap = bounded ? gap : pr.gap;
+    live[n_left] = static_cast<int>(m - m0);
+    n_left += !(bounded && gap > 0.0);
+  }
+  std::size_t n_live = 0;
+  for (std::size_t c = 0; c < n_left; ++c) {
+    const std::size_t l = static_cast<std::size_t>(live[c]);
+    Pair& pr = state.pairs[indices ? static_cast<std::size_t>((*indices)[m0 + l]) : m0 + l];
     const Species& si = model.species[state.species[pr.i]];
     const Species& sj = model.species[state.species[pr.j]];
     if constexpr (std::is_same_v<B, SpheroidPoints>)
-      slot[m - m0] = stage_sphere_spheroid(model, state, pr, si, sj, sep[m - m0], batch);
+      slot[l] = stage_sphere_spheroid(model, state, pr, si, sj, sep[l], batch);
     else
-      slot[m - m0] = stage_spheroid_pair(model, state, pr, si, sj, sep[m - m0], batch);
+      slot[l] = stage_spheroid_pair(model, state, pr, si, sj, sep[l], batch);
+    live[n_live] = static_cast<int>(l);  // (c >= n_live: not yet read)
+    n_live += slot[l] != kNoKernel;
   }
   batch.solve();
+  return n_live;
 }
 
 // The pair's relative normal motion at t_n along n: the approach acceleration of its contact
@@ -279,7 +288,7 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
     // pairs with a spheroid: the chunk's kernels, solved together
     std::unique_ptr<Batch<T>> batch;
     if constexpr (T != PairType::SphereSphere) batch.reset(new Batch<T>);  // (not make_unique: nothing to zero)
-    std::array<int, kPairChunk> slot;
+    std::array<int, kPairChunk> slot, live;  // live: the chunk's pairs with a spheroid not apart
     while (queue.next(t, chunk)) {
       double elastic_energy = 0.0, wall_power = 0.0;
       const std::size_t m0 = queue.begin(chunk), m1 = queue.end(chunk);
@@ -292,17 +301,15 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
         }
         for (std::size_t l = 0; l < m1 - m0; ++l) sep2[l] = sep[l].squaredNorm();
         sqrt_all(sep2.data(), dist.data(), m1 - m0);
-      } else {  // (the separations of the pairs that need them)
-        stage_and_solve(model, state, motion, indices, m0, m1, sep.data(), *batch, slot.data());
       }
-      for (std::size_t m = m0; m < m1; ++m) {
+      std::size_t count = m1 - m0;  // the pairs to evaluate: sphere pairs all, m = m0 + c
+      if constexpr (T != PairType::SphereSphere) {  // those not apart, m = m0 + live[c]
+        count = stage_and_solve(model, state, motion, indices, m0, m1, sep.data(), *batch, slot.data(), live.data());
+        for (std::size_t m = m0; m < m1; ++m) out.state[indices ? static_cast<std::size_t>((*indices)[m]) : m] = kApart;
+      }
+      for (std::size_t c = 0; c < count; ++c) {
+        const std::size_t m = T == PairType::SphereSphere ? m0 + c : m0 + static_cast<std::size_t>(live[c]);
         const std::size_t k = indices ? static_cast<std::size_t>((*indices)[m]) : m;
-        if constexpr (T != PairType::SphereSphere) {
-          if (slot[m - m0] == kNoKernel) {  // neither now nor before
-            out.state[k] = kApart;
-            continue;
-          }
-        }
         Pair& pr = state.pairs[k];
         const int i = pr.i, j = pr.j;
         const Species& si = model.species[state.species[i]];

@@ -75,7 +75,7 @@ void Simulation::evaluate_forces(const Displacements* moved, const std::function
       classes_.build(model_, state_);
       classes_.list_build = counters_.list_builds;
     }
-    {
+    if (!moved) {  // (after a drift, which filled it)
       ScopedTimer t(times_, contact_timer(PairType::SphereSpheroid));
       bound_motion(model_, state_, pair_forces_);
     }
@@ -159,7 +159,8 @@ void Simulation::step() {
     const double t_next = static_cast<double>(state_.step + 1) * model_.dt;
     const double angle =
         state_.stage == Stage::Run ? state_.wall_omega * (t_next - state_.stage_start_time) : state_.wall_angle;
-    moved = drift_and_predict(model_, state_, angle, pred_);
+    // (the motion bounds of the spheroid passes too, in the same loops: bound_motion())
+    moved = drift_and_predict(model_, state_, angle, pred_, model_.all_spheres() ? nullptr : &pair_forces_.motion);
   }
   // The closing half kick runs inside the sums, on each chunk of particles as soon as it is
   // summed (its time counts in the forces stage).

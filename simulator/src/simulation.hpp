@@ -117,8 +117,8 @@ class Simulation {
 
  private:
   void prime_forces();
-  // `moved`: the bulk's displacements since the list was built, as the drift measured them
-  // (nullptr: measure them here). `then`: as in accumulate() (the kick).
+  // `moved`: the bulk's displacements since the list was built, as the drift measured them, which
+  // also filled the motion bounds (nullptr: both here). `then`: as in accumulate() (the kick).
   void evaluate_forces(const Displacements* moved, const std::function<void(int, int)>& then = {});
   void check_energy();  // NaN and energy guards (every 100 steps)
 

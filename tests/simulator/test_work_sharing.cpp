@@ -1,8 +1,9 @@
 // The work-sharing queue with stealing (chunk_queue.hpp) and what it promises the contact pass:
 // every index taken exactly once however unevenly the threads run, and totals that do not depend
-// on the thread count.
+// on the thread count; and the motion bounds the drift fills as it goes.
 #include "chunk_queue.hpp"
 #include "forces.hpp"
+#include "integrator.hpp"
 #include "neighbor.hpp"
 #include "sim_fixtures.hpp"
 
@@ -144,4 +145,48 @@ TEST(PairPass, TotalsAreTheSameForAnyThreadCount) {
     EXPECT_EQ(totals[k].max_overlap, one.max_overlap);
     EXPECT_EQ(totals[k].max_overlap_pair, one.max_overlap_pair);
   }
+}
+
+TEST(Drift, MotionBoundsAreBoundMotionsForAnyThreadCount) {
+  // The drift fills the spheroid passes' motion bounds as it moves each particle, the wall's in
+  // move_wall's split (drift_and_predict). They must be bound_motion()'s of the state it leaves,
+  // bit for bit, with 1 to 4 threads: a mixed bulk of 1500 spheres and spheroids with random
+  // velocities, spins and missed drifts (shift, turn), and a turning wall of 300 fixed spheres.
+  const ContactLaw law = law_from(0.5, 0.05, 0.25, 0.5);
+  const Model m = box_model({sphere("s", 0.5, 0.5), spheroid("e", 2.5, 0.5, 0.5), sphere("wall", 0.5, 0.5, true)},
+                            law, 1e-3, Vec3(0, 0, -2), Vec3(16, 16, 16), {true, true, false}, Vec3(0, 0, -9.81), 1.0);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<P> ps;
+  for (int k = 0; k < 1500; ++k) {
+    const Vec3 x(1.1 * (k % 14) + 0.6, 1.1 * ((k / 14) % 14) + 0.6, 1.1 * (k / 196) + 0.6);
+    ps.push_back({k % 2, x, Vec3(u(rng), u(rng), u(rng)), 10.0 * Vec3(u(rng), u(rng), u(rng)),
+                  Eigen::Quaterniond(u(rng), u(rng), u(rng), u(rng)).normalized()});
+  }
+  for (int k = 0; k < 300; ++k) ps.push_back({2, Vec3(0.8 * (k % 20), 0.8 * (k / 20), -1.0)});
+  State s0 = make_state(m, ps);
+  ASSERT_GE(s0.n_bulk, kParallelMin);
+  for (int p = 0; p < s0.n_bulk; ++p) {
+    s0.a[p] = Vec3(u(rng), u(rng), u(rng));
+    s0.alpha[p] = Vec3(u(rng), u(rng), u(rng));
+    s0.shift[p] = 1e-6 * Vec3(u(rng), u(rng), u(rng));
+    if (p % 2) s0.turn[p] = 1e-5 * Vec3(u(rng), u(rng), u(rng));
+  }
+  s0.wall_omega = 0.7;
+  const int threads = omp_get_max_threads();
+  for (int nt : {1, 2, 3, 4}) {
+    SCOPED_TRACE(::testing::Message() << nt << " threads");
+    omp_set_num_threads(nt);
+    State s = s0;
+    Predicted pred;
+    std::vector<double> motion;
+    drift_and_predict(m, s, 0.3, pred, &motion);
+    PairForces reference;
+    bound_motion(m, s, reference);
+    ASSERT_EQ(motion.size(), reference.motion.size());
+    for (std::size_t p = 0; p < motion.size(); ++p) ASSERT_EQ(motion[p], reference.motion[p]) << "particle " << p;
+    EXPECT_GT(motion[1], motion[0]);  // a spheroid's spin counts, a sphere's does not
+    EXPECT_GT(motion.back(), 0.0);    // the wall turns
+  }
+  omp_set_num_threads(threads);
 }
