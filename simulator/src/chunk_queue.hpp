@@ -26,11 +26,28 @@ class ChunkQueue {
  public:
   ChunkQueue(std::size_t n, std::size_t chunk, int threads)
       : n_(n), chunk_(std::max<std::size_t>(chunk, 1)), slots_(static_cast<std::size_t>(std::max(threads, 1))) {
-    const std::size_t chunks = (n_ + chunk_ - 1) / chunk_, nt = slots_.size();
+    const std::size_t nt = slots_.size();
     for (std::size_t t = 0; t < nt; ++t) {
-      const std::uint64_t front = chunks * t / nt, back = chunks * (t + 1) / nt;
+      const std::uint64_t front = even_front(n_, chunk_, static_cast<int>(nt), static_cast<int>(t)),
+                          back = even_front(n_, chunk_, static_cast<int>(nt), static_cast<int>(t) + 1);
       slots_[t].range.store(front | back << 32, std::memory_order_relaxed);
     }
+  }
+  // Thread t's range starts at chunk fronts[t] (ascending from fronts[0] = 0; threads =
+  // fronts.size()) and ends where the next one's starts, the last one's at the end.
+  ChunkQueue(std::size_t n, std::size_t chunk, const std::vector<std::size_t>& fronts)
+      : n_(n), chunk_(std::max<std::size_t>(chunk, 1)), slots_(std::max<std::size_t>(fronts.size(), 1)) {
+    const std::size_t nt = slots_.size();
+    for (std::size_t t = 0; t < nt; ++t) {
+      const std::uint64_t front = t < fronts.size() ? std::min(fronts[t], chunks()) : 0;
+      const std::uint64_t back = t + 1 < nt ? std::min(fronts[t + 1], chunks()) : chunks();
+      slots_[t].range.store(front | std::max(front, back) << 32, std::memory_order_relaxed);
+    }
+  }
+  // The first chunk of thread t's range in the first constructor's even split.
+  static std::size_t even_front(std::size_t n, std::size_t chunk, int threads, int t) {
+    const std::size_t chunks = (n + chunk - 1) / chunk;
+    return chunks * static_cast<std::size_t>(t) / static_cast<std::size_t>(threads);
   }
   std::size_t chunks() const { return (n_ + chunk_ - 1) / chunk_; }
   std::size_t chunk_size() const { return chunk_; }

@@ -254,6 +254,29 @@ inline void sqrt_all(const double* x, double* y, std::size_t n) {
   for (; l < n; ++l) y[l] = std::sqrt(x[l]);
 }
 
+// Where each thread's pairs start (ChunkQueue): at the chunk of the first pair whose i is among
+// the particles the thread drifted and will sum (the drift's and the sums' even split of the bulk
+// in kParticleChunk chunks; the pairs are in ascending i), so that it reads mostly what its own
+// core wrote. Split evenly by count instead, the pairs of one type could start far from there
+// (in a segregated bed the spheres' pairs crowd in part of the bulk), and between two cores far
+// apart in the host's caches each read of what the other core wrote waits for it.
+inline std::vector<std::size_t> pair_fronts(const State& state, const std::vector<int>* indices, std::size_t np,
+                                            int nt) {
+  std::vector<std::size_t> fronts(static_cast<std::size_t>(nt), 0);
+  for (int t = 1; t < nt; ++t) {
+    const auto first = static_cast<int>(
+        ChunkQueue::even_front(static_cast<std::size_t>(state.n_bulk), kParticleChunk, nt, t) * kParticleChunk);
+    std::size_t lo = 0, hi = np;  // the first m whose pair has i >= first
+    while (lo < hi) {
+      const std::size_t mid = (lo + hi) / 2;
+      if (state.pairs[indices ? static_cast<std::size_t>((*indices)[mid]) : mid].i < first) lo = mid + 1;
+      else hi = mid;
+    }
+    fronts[static_cast<std::size_t>(t)] = lo / kPairChunk;
+  }
+  return fronts;
+}
+
 template <PairType T>
 ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
                         const std::vector<int>* indices, PairForces& out) {
@@ -261,7 +284,7 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
   const double dt = model.dt;
   const bool parallel = np >= static_cast<std::size_t>(kParallelMin);
   const int nt = parallel ? omp_get_max_threads() : 1;
-  ChunkQueue queue(np, kPairChunk, nt);
+  ChunkQueue queue(np, kPairChunk, pair_fronts(state, indices, np, nt));
   if (T != PairType::SphereSphere && out.motion.size() != static_cast<std::size_t>(state.n()))
     throw std::logic_error("compute_pair_forces: spheroid pairs need bound_motion() for this state first");
   const double* motion = out.motion.data();

@@ -83,6 +83,28 @@ TEST(ChunkQueue, OwnersTakeFromTheFrontThievesFromTheBack) {
   EXPECT_EQ(q.end(9), 100u);
 }
 
+TEST(ChunkQueue, GivenFrontsSplitTheRanges) {
+  // 10 chunks split at given fronts: thread 0 owns 0-2, thread 1 none, thread 2 3-6, thread 3 7-9
+  // (a front past the end is clamped: thread 3 of a second queue owns nothing). Each thread's
+  // first chunk is its own front; thread 1 steals from the back of thread 2's range.
+  ChunkQueue q(100, 10, std::vector<std::size_t>{0, 3, 3, 7});
+  std::vector<std::size_t> got;
+  std::size_t c = 0;
+  for (int t : {0, 2, 3, 1, 1, 0, 0, 0, 2, 3}) {
+    ASSERT_TRUE(q.next(t, c));
+    got.push_back(c);
+  }
+  EXPECT_EQ(got, (std::vector<std::size_t>{0, 3, 7, 6, 5, 1, 2, 4, 9, 8}));
+  for (int t = 0; t < 4; ++t) EXPECT_FALSE(q.next(t, c));
+  ChunkQueue clamped(100, 10, std::vector<std::size_t>{0, 5, 12});
+  std::vector<int> hits(10, 0);
+  while (clamped.next(2, c)) ++hits[c];  // thread 2 has none of its own: it takes everything
+  EXPECT_EQ(hits, std::vector<int>(10, 1));
+  // The even split's fronts, as the first constructor places them.
+  EXPECT_EQ(ChunkQueue::even_front(100, 10, 2, 1), 5u);
+  EXPECT_EQ(ChunkQueue::even_front(95, 10, 3, 2), 6u);
+}
+
 TEST(ChunkQueue, EmptyAndSmallerThanOneChunk) {
   ChunkQueue none(0, 64, 2);
   std::size_t c = 99;
