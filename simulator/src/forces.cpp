@@ -318,11 +318,10 @@ inline void add_cross(Vec3& t, const Vec3& b, const Vec3& f) {
 }
 
 // One bulk particle's sums and its implicit dashpots (accumulate()); Sphere: the particle is a
-// sphere (its contact normals pass through its centre, and its inertia is a scalar); Compact: the
-// bed is mixed (see below).
+// sphere (its contact normals pass through its centre, and its inertia is a scalar).
 // (Inlined into the particle loop: called from two instantiations of it, g++ kept it out of
 // line, and the AR 1 sums took 13 % longer.)
-template <bool Sphere, bool Compact>
+template <bool Sphere>
 [[gnu::always_inline]] inline void gather(const Model& model, const State& state, const Predicted& pred, const PairIncidence& inc,
             const PairForces& pf, int p, ParticleForces& out,
             std::conditional_t<Sphere, SphereBatch, SpheroidBatch>& batch) {
@@ -364,26 +363,29 @@ template <bool Sphere, bool Compact>
       add_cross(to, b, f_open);
     }
   };
-  const int end = inc.start[p + 1];
-  if constexpr (Compact) {
-    // The entries of pairs not apart, a block at a time, compacted without a branch: in a mixed
-    // bed about a quarter of the listed pairs touch, as good as at random, and a test per entry
-    // was often mispredicted (AR 2.5, one thread: the sums 0.297 -> 0.263 ms/step). In a bed of
-    // spheres alone, where half touch, compacting was slower (AR 1: 0.126 -> 0.140), so it keeps
-    // the test.
-    constexpr int kBlock = 32;
-    int live[kBlock];
-    for (int e0 = inc.start[p]; e0 < end; e0 += kBlock) {
-      int n_live = 0;
-      for (int e = e0; e < std::min(e0 + kBlock, end); ++e) {
-        live[n_live] = inc.entry[e];
-        n_live += pf.state[inc.entry[e] >> 1] != kApart;
-      }
-      for (int c = 0; c < n_live; ++c) visit(live[c]);
+  // The entries of pairs not apart, a block at a time: compacted without a branch (which listed
+  // pairs touch is as good as random, and a test per entry was often mispredicted), then their
+  // records prefetched, so that their loads overlap (the records of the pairs of a particle lie
+  // anywhere in the list). AR 2.5, one thread: the sums 0.297 -> 0.263 ms/step compacted, -> 0.234
+  // prefetched; at AR 1, where half of the pairs touch, compacting alone was slower (0.126 ->
+  // 0.140), with the prefetches faster (0.128 -> 0.122).
+  constexpr int kBlock = 32;
+  int live[kBlock];
+  for (int e0 = inc.start[p], end = inc.start[p + 1]; e0 < end; e0 += kBlock) {
+    int n_live = 0;
+    for (int e = e0; e < std::min(e0 + kBlock, end); ++e) {
+      live[n_live] = inc.entry[e];
+      n_live += pf.state[inc.entry[e] >> 1] != kApart;
     }
-  } else {
-    for (int e = inc.start[p]; e < end; ++e)
-      if (pf.state[inc.entry[e] >> 1] != kApart) visit(inc.entry[e]);
+    for (int c = 0; c < n_live; ++c) {
+      const int k = live[c] >> 1;
+      __builtin_prefetch(&pf.result[k]);
+      if constexpr (!Sphere) {  // (48 bytes: on one line or two)
+        __builtin_prefetch(&pf.branches[k]);
+        __builtin_prefetch(reinterpret_cast<const char*>(&pf.branches[k]) + sizeof(PairBranches) - 1);
+      }
+    }
+    for (int c = 0; c < n_live; ++c) visit(live[c]);
   }
   fc += ft, fo += ft, tc += tt, to += tt;
   if (damped) {
@@ -439,10 +441,10 @@ void accumulate_bulk(const Model& model, const State& state, const Predicted& pr
       const auto p0 = static_cast<int>(queue.begin(chunk)), p1 = static_cast<int>(queue.end(chunk));
       for (int p = p0; p < p1; ++p) {
         if (!Spheroids || model.species[state.species[p]].is_sphere()) {
-          gather<true, Spheroids>(model, state, pred, inc, pf, p, out, spheres);
+          gather<true>(model, state, pred, inc, pf, p, out, spheres);
           if (spheres.n == SphereBatch::kLanes) apply(spheres, h, out);
         } else if constexpr (Spheroids) {
-          gather<false, true>(model, state, pred, inc, pf, p, out, spheroids);
+          gather<false>(model, state, pred, inc, pf, p, out, spheroids);
           if (spheroids.n == SpheroidBatch::kLanes) apply(spheroids, h, out);
         }
       }
