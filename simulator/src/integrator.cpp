@@ -66,7 +66,9 @@ void move_wall(const Model& model, State& state) {
     state.x[p] = rotate_about_y(c, state.x_ref[p], cos_t, sin_t);
     const Vec3 r = state.x[p] - c;
     state.v[p] = w.cross(r);
-    if (state.w[p] != w) state.w[p] = w;  // (unchanged while the wall turns steadily: kept clean in other cores' caches)
+    // Stored only when it changes (not while the wall turns steadily), so that the lines stay
+    // clean in the other core's cache.
+    if (state.w[p] != w) state.w[p] = w;
   }
 }
 
