@@ -11,6 +11,7 @@
 #include <omp.h>
 
 #include <atomic>
+#include <initializer_list>
 #include <chrono>
 #include <random>
 #include <thread>
@@ -47,6 +48,14 @@ std::vector<int> run_queue(std::size_t n, std::size_t chunk, int threads, std::s
   return ran;
 }
 
+// The chunks q hands out to calls of next() by these threads in turn (a failed call: none).
+std::vector<std::size_t> taken_in_turn(ChunkQueue& q, std::initializer_list<int> threads) {
+  std::vector<std::size_t> got;
+  std::size_t c = 0;
+  for (int t : threads) got.push_back(q.next(t, c) ? c : static_cast<std::size_t>(-1));
+  return got;
+}
+
 }  // namespace
 
 TEST(ChunkQueue, EveryIndexOnceAndTheLateThreadsWorkTaken) {
@@ -70,13 +79,9 @@ TEST(ChunkQueue, OwnersTakeFromTheFrontThievesFromTheBack) {
   // 10 chunks, thread 0's 0-4 and thread 1's 5-9, taken one call at a time: thread 1 runs its own
   // in order, then the back of thread 0's, while thread 0 takes its own from the front.
   ChunkQueue q(100, 10, 2);
-  std::vector<std::size_t> got;
+  EXPECT_EQ(taken_in_turn(q, {1, 1, 1, 1, 1, 1, 0, 1, 0, 0}),
+            (std::vector<std::size_t>{5, 6, 7, 8, 9, 4, 0, 3, 1, 2}));
   std::size_t c = 0;
-  for (int t : {1, 1, 1, 1, 1, 1, 0, 1, 0, 0}) {
-    ASSERT_TRUE(q.next(t, c));
-    got.push_back(c);
-  }
-  EXPECT_EQ(got, (std::vector<std::size_t>{5, 6, 7, 8, 9, 4, 0, 3, 1, 2}));
   EXPECT_FALSE(q.next(0, c));
   EXPECT_FALSE(q.next(1, c));
   EXPECT_EQ(q.begin(4), 40u);
@@ -85,16 +90,12 @@ TEST(ChunkQueue, OwnersTakeFromTheFrontThievesFromTheBack) {
 
 TEST(ChunkQueue, GivenFrontsSplitTheRanges) {
   // 10 chunks split at given fronts: thread 0 owns 0-2, thread 1 none, thread 2 3-6, thread 3 7-9
-  // (a front past the end is clamped: thread 3 of a second queue owns nothing). Each thread's
-  // first chunk is its own front; thread 1 steals from the back of thread 2's range.
+  // (a front past the end is clamped: the last thread of a second queue owns nothing). Each
+  // thread's first chunk is its own front; thread 1 steals from the back of thread 2's range.
   ChunkQueue q(100, 10, std::vector<std::size_t>{0, 3, 3, 7});
-  std::vector<std::size_t> got;
+  EXPECT_EQ(taken_in_turn(q, {0, 2, 3, 1, 1, 0, 0, 0, 2, 3}),
+            (std::vector<std::size_t>{0, 3, 7, 6, 5, 1, 2, 4, 9, 8}));
   std::size_t c = 0;
-  for (int t : {0, 2, 3, 1, 1, 0, 0, 0, 2, 3}) {
-    ASSERT_TRUE(q.next(t, c));
-    got.push_back(c);
-  }
-  EXPECT_EQ(got, (std::vector<std::size_t>{0, 3, 7, 6, 5, 1, 2, 4, 9, 8}));
   for (int t = 0; t < 4; ++t) EXPECT_FALSE(q.next(t, c));
   ChunkQueue clamped(100, 10, std::vector<std::size_t>{0, 5, 12});
   std::vector<int> hits(10, 0);
