@@ -3,8 +3,11 @@
 // The first run fills the drum (insert, settle) and rotates it for --warmup time units so a
 // flowing layer exists, then caches that state as a checkpoint (build/bench-cache/); later runs
 // start from the cache. It then times --steps steps, prints the table of time per stage and, as
-// its last line, a JSON object with ms_per_step, threads, steps, contacts.
+// its last line, a JSON object with ms_per_step, threads, steps, contacts. On 2 threads or more
+// it also measures the host's core-to-core round trip before and after (core_latency.hpp): the
+// 2-thread step depends on it.
 #include "checkpoint.hpp"
+#include "core_latency.hpp"
 #include "scene.hpp"
 #include "simulation.hpp"
 
@@ -74,6 +77,7 @@ int main(int argc, char** argv) {
     Model timed = scene.model;
     if (skin > 0) timed.skin = skin;
     Simulation sim(timed, start);
+    const double round_trip_before = threads >= 2 ? bench::core_round_trip_ns() : -1.0;
     const auto t0 = std::chrono::steady_clock::now();
     double contacts = 0, pairs = 0;
     for (std::int64_t k = 0; k < steps; ++k) {
@@ -82,6 +86,12 @@ int main(int argc, char** argv) {
       pairs += static_cast<double>(sim.state().pairs.size());
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double round_trip_after = threads >= 2 ? bench::core_round_trip_ns() : -1.0;
+    if (round_trip_before > 0.0 && round_trip_after > 0.0)
+      std::fprintf(stderr,
+                   "bench-sim: core-to-core round trip %.0f ns before, %.0f ns after (this host: 100-170 quiet, "
+                   "400-470 busy; docs/performance.md)\n",
+                   round_trip_before, round_trip_after);
     const StageTimes& t = sim.times();
     std::printf("%-28s %10s %10s\n", "stage", "seconds", "ms/step");
     for (int k = 0; k < static_cast<int>(Timer::Count); ++k)
@@ -108,6 +118,8 @@ int main(int argc, char** argv) {
     j["aspect_ratio"] = ar;
     j["neighbour_list_builds"] = sim.counters().list_builds;
     if (!sim.model().all_spheres()) j["pair_kernels"] = kernels;
+    if (round_trip_before > 0.0 && round_trip_after > 0.0)
+      j["core_round_trip_ns"] = {round_trip_before, round_trip_after};
     std::printf("%s\n", j.dump().c_str());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench-sim: %s\n", e.what());
