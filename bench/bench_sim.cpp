@@ -89,8 +89,8 @@ int main(int argc, char** argv) {
     const double round_trip_after = threads >= 2 ? bench::core_round_trip_ns() : -1.0;
     if (round_trip_before > 0.0 && round_trip_after > 0.0)
       std::fprintf(stderr,
-                   "bench-sim: core-to-core round trip %.0f ns before, %.0f ns after (this host: 100-170 quiet, "
-                   "400-470 busy; docs/performance.md)\n",
+                   "bench-sim: core-to-core round trip %.0f ns before, %.0f ns after (the project's 2-vCPU machines: "
+                   "100-170 quiet, 400-470 busy; docs/performance.md)\n",
                    round_trip_before, round_trip_after);
     const StageTimes& t = sim.times();
     std::printf("%-28s %10s %10s\n", "stage", "seconds", "ms/step");
