@@ -12,4 +12,10 @@ set_tests_properties(bench_suite_metrics PROPERTIES LABELS unit TIMEOUT 60)
 # first time, 30 s after). Needs tumbler-sim, tumbler-cg, bench-drum, bench-timestep and bench-solver built.
 add_test(NAME bench_suite_quick_run
          COMMAND ${TUMBLER_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_quick_run.py ${PROJECT_BINARY_DIR})
-set_tests_properties(bench_suite_quick_run PROPERTIES LABELS integration TIMEOUT 600)
+# (Under the sanitizers the simulations run some 20 times slower: 600 s was not enough there.)
+if(CMAKE_BUILD_TYPE STREQUAL "Sanitize")
+  set(TUMBLER_QUICK_RUN_TIMEOUT 3600)
+else()
+  set(TUMBLER_QUICK_RUN_TIMEOUT 600)
+endif()
+set_tests_properties(bench_suite_quick_run PROPERTIES LABELS integration TIMEOUT ${TUMBLER_QUICK_RUN_TIMEOUT})
