@@ -93,7 +93,7 @@ std::vector<Pair> merge_history(const std::vector<Pair>& old_pairs, const std::v
   std::size_t total = 0;
   for (const auto& v : fresh) total += v.size();
   std::vector<Pair> pairs;
-  pairs.reserve(total + 64);
+  pairs.reserve(total + 64);  // (and room for a few old contacts the new list lacks)
   auto before = [](const Pair& a, const IdPair& b) { return a.i < b.i || (a.i == b.i && a.j < b.j); };
   std::size_t o = 0;
   for (const auto& v : fresh)

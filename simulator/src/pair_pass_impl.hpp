@@ -286,7 +286,8 @@ ForceCounters pair_pass(const Model& model, State& state, const Predicted& pred,
   const int nt = parallel ? omp_get_max_threads() : 1;
   ChunkQueue queue(np, kPairChunk, pair_fronts(state, indices, np, nt));
   if (T != PairType::SphereSphere && out.motion.size() != static_cast<std::size_t>(state.n()))
-    throw std::logic_error("compute_pair_forces: spheroid pairs need bound_motion() for this state first");
+    throw std::logic_error(
+        "compute_pair_forces: spheroid pairs need this state's motion bounds first (drift_and_predict or bound_motion)");
   const double* motion = out.motion.data();
   // Per thread: the counts and the largest overlap, which do not depend on the order; per chunk:
   // the energy sums, added in chunk order below.
