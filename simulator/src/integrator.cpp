@@ -19,9 +19,17 @@ inline void predict_one(const State& state, Predicted& pred, int p, double h) {
   pred.w[p] = state.w[p] + h * state.alpha[p];
 }
 
+// Per species its TopInertia (spheres: unused).
+std::vector<TopInertia> top_inertias(const Model& model) {
+  std::vector<TopInertia> tops;
+  for (const Species& s : model.species) tops.push_back(s.is_sphere() ? TopInertia() : TopInertia(s.inertia_body));
+  return tops;
+}
+
 // The drift of bulk particles [p0, p1), and their predictions (predict_one) and, if `motion` is
-// given, their motion bounds.
-void drift(const Model& model, State& state, Predicted& pred, int p0, int p1, Displacements& mine, double* motion) {
+// given, their motion bounds. tops: per species (top_inertias).
+void drift(const Model& model, const TopInertia* tops, State& state, Predicted& pred, int p0, int p1,
+           Displacements& mine, double* motion) {
   const double dt = model.dt, h = 0.5 * model.dt;
   const Domain& d = model.domain;
   const bool listed = state.list_valid;
@@ -34,11 +42,14 @@ void drift(const Model& model, State& state, Predicted& pred, int p0, int p1, Di
       // the free rotation for dt (rigid_body.hpp: exact for a spheroid, a symmetric top;
       // gyroscopic term included), and w from the new orientation: the second half kick is in
       // kick().
-      const Vec3 L = AxisInertia(state.q[p], s.inertia_body).times(state.w[p]);
-      const double turn = state.turn[p].norm();  // the last step's missed turn (kick()), L kept
-      if (turn > 0.0) state.q[p] = (Quat(Eigen::AngleAxisd(turn, state.turn[p] / turn)) * state.q[p]).normalized();
-      free_rotation(state.q[p], s.inertia_body, L, dt);
-      state.w[p] = AxisInertia(state.q[p], s.inertia_body).inverse_times(L);
+      // (free_rotation_top: free_rotation for a spheroid, in scalars)
+      const TopInertia& top = tops[state.species[p]];
+      Quat& q = state.q[p];
+      const Vec3 L = top.times(spheroid_axis(q), state.w[p]);
+      const Vec3& turn = state.turn[p];  // the last step's missed turn (kick()), L kept
+      if (turn.squaredNorm() > 0.0) turn_by(q, turn);
+      free_rotation_top(q, top, L, dt);
+      state.w[p] = top.inverse_times(spheroid_axis(q), L);
     }
     Vec3& x = state.x[p];
     x += dt * state.v[p] + state.shift[p];
@@ -93,6 +104,7 @@ Displacements drift_and_predict(const Model& model, State& state, double wall_an
   const int n = state.n();
   if (motion) motion->resize(static_cast<std::size_t>(n));
   double* const bound = motion ? motion->data() : nullptr;
+  const std::vector<TopInertia> tops = top_inertias(model);
 #pragma omp parallel num_threads(nt) if (nt > 1)
   {
     move_wall(model, state);
@@ -103,8 +115,8 @@ Displacements drift_and_predict(const Model& model, State& state, double wall_an
     Displacements mine;
     std::size_t chunk = 0;
     while (queue.next(omp_get_thread_num(), chunk))
-      drift(model, state, pred, static_cast<int>(queue.begin(chunk)), static_cast<int>(queue.end(chunk)), mine,
-            bound);
+      drift(model, tops.data(), state, pred, static_cast<int>(queue.begin(chunk)), static_cast<int>(queue.end(chunk)),
+            mine, bound);
 #pragma omp critical(tumbler_displacements)
     moved.merge(mine);
   }
@@ -122,7 +134,8 @@ inline Vec3 angular_accel(const Species& s, const Eigen::Quaterniond& q, const V
 // A sphere's kick multiplies by its species' 1/m and 1/I: divided per particle, its four vector
 // quotients and one scalar one took a third of the kick's time (AR 1, one thread: the integration
 // stage 0.055 -> 0.046 ms/step).
-KickFactors::KickFactors(const Model& model) : h(0.5 * model.dt), c(0.5 * model.dt * model.dt) {
+KickFactors::KickFactors(const Model& model)
+    : top(top_inertias(model)), h(0.5 * model.dt), c(0.5 * model.dt * model.dt) {
   for (const Species& s : model.species) {
     inv_mass.push_back(1.0 / s.mass);
     inv_inertia.push_back(s.is_sphere() ? 1.0 / s.inertia : 0.0);
@@ -132,27 +145,26 @@ KickFactors::KickFactors(const Model& model) : h(0.5 * model.dt), c(0.5 * model.
 void kick(const Model& model, const KickFactors& k, State& state, const ParticleForces& pf, int p0, int p1) {
   const double h = k.h, c = k.c;
   for (int p = p0; p < p1; ++p) {
-    const Species& s = model.species[state.species[p]];
+    const int sp = state.species[p];
+    const double im = k.inv_mass[static_cast<std::size_t>(sp)];
     // The drift Verlet's x_{n+1} = x_n + dt v_n + dt^2/2 a_n missed where contacts closed or
     // opened within the step, for the next drift to add (the forces of this step were evaluated
     // without it, as their contacts are written; PairForces::f_drift): shift and turn.
-    if (s.is_sphere()) {
-      const double im = k.inv_mass[state.species[p]], ii = k.inv_inertia[state.species[p]];
-      state.v[p] += h * (im * pf.f_close[p] + model.gravity);
-      state.shift[p] = (c * im) * pf.f_drift[p];
+    state.v[p] += h * (im * pf.f_close[p] + model.gravity);
+    state.shift[p] = (c * im) * pf.f_drift[p];
+    state.a[p] = im * pf.f_open[p] + model.gravity;
+    if (model.species[sp].is_sphere()) {
+      const double ii = k.inv_inertia[static_cast<std::size_t>(sp)];
       state.turn[p].setZero();
       state.w[p] += (h * ii) * pf.t_close[p];
-      state.a[p] = im * pf.f_open[p] + model.gravity;
       state.alpha[p] = ii * pf.t_open[p];
       continue;
     }
-    state.v[p] += h * accel(model, s, pf.f_close[p]);
-    state.shift[p] = (c / s.mass) * pf.f_drift[p];
-    state.a[p] = accel(model, s, pf.f_open[p]);
-    const AxisInertia inertia(state.q[p], s.inertia_body);  // (a spheroid: symmetric about body x)
-    state.turn[p] = c * inertia.inverse_times(pf.t_drift[p]);
-    state.w[p] += h * inertia.inverse_times(pf.t_close[p]);
-    state.alpha[p] = inertia.inverse_times(pf.t_open[p]);
+    const TopInertia& top = k.top[static_cast<std::size_t>(sp)];  // (a spheroid: symmetric about body x)
+    const Vec3 u = spheroid_axis(state.q[p]);
+    state.turn[p] = c * top.inverse_times(u, pf.t_drift[p]);
+    state.w[p] += h * top.inverse_times(u, pf.t_close[p]);
+    state.alpha[p] = top.inverse_times(u, pf.t_open[p]);
   }
 }
 

@@ -13,6 +13,7 @@
 #include "forces.hpp"
 #include "model.hpp"
 #include "neighbor.hpp"
+#include "rigid_body.hpp"
 #include "state.hpp"
 
 #include <vector>
@@ -32,10 +33,12 @@ void predict(const Model& model, const State& state, Predicted& pred);
 Displacements drift_and_predict(const Model& model, State& state, double wall_angle, Predicted& pred,
                                 std::vector<double>* motion = nullptr);
 // The kick of bulk particles [p0, p1) from their sums (serial; accumulate() runs it on each chunk
-// of particles it has summed). KickFactors: per species 1/m and (spheres) 1/I, dt/2, dt^2/2.
+// of particles it has summed). KickFactors: per species 1/m, (spheres) 1/I and (spheroids) the
+// TopInertia, dt/2, dt^2/2.
 struct KickFactors {
   explicit KickFactors(const Model& model);
   std::vector<double> inv_mass, inv_inertia;
+  std::vector<TopInertia> top;
   double h, c;
 };
 void kick(const Model& model, const KickFactors& k, State& state, const ParticleForces& pf, int p0, int p1);

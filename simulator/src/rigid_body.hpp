@@ -42,18 +42,6 @@ inline Vec3 inverse_inertia_times(const Quat& q, const Vec3& inertia_body, const
   return q * (q.conjugate() * torque).cwiseQuotient(inertia_body);
 }
 
-// A symmetric top about body x (every spheroid: moments I_a about its axis, I_b across): its
-// world-frame inertia is I_b 1 + (I_a - I_b) u u^T with u = q e_x, so products with it and with
-// its inverse need u alone, not two rotations each (the drift and the kick of a spheroid).
-struct AxisInertia {
-  Vec3 u;
-  double i_a, i_b;
-  AxisInertia(const Quat& q, const Vec3& inertia_body)
-      : u(spheroid_axis(q)), i_a(inertia_body.x()), i_b(inertia_body.y()) {}
-  Vec3 times(const Vec3& v) const { return i_b * v + ((i_a - i_b) * u.dot(v)) * u; }
-  Vec3 inverse_times(const Vec3& v) const { return v / i_b + ((1.0 / i_a - 1.0 / i_b) * u.dot(v)) * u; }
-};
-
 // Rotational kinetic energy, (1/2) sum_k pi_k^2 / I_k.
 inline double rotational_energy(const Quat& q, const Vec3& inertia_body, const Vec3& L) {
   const Vec3 pi = q.conjugate() * L;
@@ -100,19 +88,29 @@ inline int symmetry_axis(const Vec3& inertia_body) {
   return -1;
 }
 
-// sin x and cos x; for |x| < 2^-5 (a step's turn: |w| dt ~ 1e-4) by their Taylor series to x^9
-// and x^10, whose next terms are below 1e-20 relative, so within an ulp or so of the libm values,
-// without its call.
+// Below this |x|, sin x and cos x by their Taylor series to x^9 and x^10, whose next terms are
+// below 1e-20 relative, so within an ulp or so of the libm values, without its call (a step's
+// turn: |w| dt ~ 1e-4). In terms of x^2: sin x / x and cos x (the reciprocals are constants: no
+// division).
+inline constexpr double kSeriesMax = 0.03125;
+inline double sinc_series(double x2) {
+  return 1.0 - x2 * (1.0 / 6.0) * (1.0 - x2 * (1.0 / 20.0) * (1.0 - x2 * (1.0 / 42.0) * (1.0 - x2 * (1.0 / 72.0))));
+}
+inline double cos_series(double x2) {
+  return 1.0 - x2 * 0.5 *
+                   (1.0 - x2 * (1.0 / 12.0) *
+                              (1.0 - x2 * (1.0 / 30.0) * (1.0 - x2 * (1.0 / 56.0) * (1.0 - x2 * (1.0 / 90.0)))));
+}
+
+// sin x and cos x: the series for |x| < kSeriesMax, libm beyond.
 inline void sin_cos(double x, double& s, double& c) {
-  if (!(std::abs(x) < 0.03125)) {
+  if (!(std::abs(x) < kSeriesMax)) {
     s = std::sin(x), c = std::cos(x);
     return;
   }
-  const double x2 = x * x;  // (the reciprocals are constants: no division)
-  s = x * (1.0 - x2 * (1.0 / 6.0) * (1.0 - x2 * (1.0 / 20.0) * (1.0 - x2 * (1.0 / 42.0) * (1.0 - x2 * (1.0 / 72.0)))));
-  c = 1.0 - x2 * 0.5 *
-                (1.0 - x2 * (1.0 / 12.0) *
-                           (1.0 - x2 * (1.0 / 30.0) * (1.0 - x2 * (1.0 / 56.0) * (1.0 - x2 * (1.0 / 90.0)))));
+  const double x2 = x * x;
+  s = x * sinc_series(x2);
+  c = cos_series(x2);
 }
 
 // Exact free rotation for dt of a symmetric top with symmetry axis k: with e = q e_k (world) and
@@ -141,6 +139,77 @@ inline void free_rotation(Quat& q, const Vec3& inertia_body, const Vec3& L, doub
   const int k = symmetry_axis(inertia_body);
   if (k >= 0) free_rotation_symmetric(k, q, inertia_body, L, dt);
   else free_rotation_splitting(q, inertia_body, L, dt);
+}
+
+// A spheroid's inertia (a symmetric top about body x: I_a about its axis u = q e_x, I_b across)
+// in the world frame, I_b 1 + (I_a - I_b) u u^T: products with it and its inverse need u alone,
+// not two rotations each. The reciprocals are taken once per species, and the drift's rotation
+// below is written out in scalars: through free_rotation, Eigen's quaternion products and a
+// division per use, the drift of a spheroid took about 66 ns (AR 2.5, perf): eight divisions,
+// three square roots, and g++ storing the products' halves to the stack and reloading them whole
+// (store-forwarding stalls). Integration stage at AR 2.5 on 1 thread: 0.120 -> 0.078 ms/step.
+struct TopInertia {
+  double i_a = 1.0, i_b = 1.0, inv_a = 1.0, inv_b = 1.0;
+  TopInertia() = default;
+  explicit TopInertia(const Vec3& inertia_body)
+      : i_a(inertia_body.x()), i_b(inertia_body.y()), inv_a(1.0 / inertia_body.x()), inv_b(1.0 / inertia_body.y()) {}
+  // I v and I^-1 v, for the axis u
+  Vec3 times(const Vec3& u, const Vec3& v) const { return i_b * v + ((i_a - i_b) * u.dot(v)) * u; }
+  Vec3 inverse_times(const Vec3& u, const Vec3& v) const { return inv_b * v + ((inv_a - inv_b) * u.dot(v)) * u; }
+};
+
+namespace detail {
+// a b, written out (Eigen's product left the halves in memory: above)
+inline void quat_mul(double aw, double ax, double ay, double az, double bw, double bx, double by, double bz, double& w,
+                     double& x, double& y, double& z) {
+  w = aw * bw - ax * bx - ay * by - az * bz;
+  x = aw * bx + ax * bw + ay * bz - az * by;
+  y = aw * by - ax * bz + ay * bw + az * bx;
+  z = aw * bz + ax * by - ay * bx + az * bw;
+}
+// The turn by the rotation vector r: cos(|r|/2) and sin(|r|/2) / |r|, the factor of r in the
+// quaternion's vector part; by the series from |r|^2 alone for small turns (no root, no division,
+// and no special case at r = 0).
+inline void turn_factors(double r2, double& c, double& k) {
+  const double x2 = 0.25 * r2;  // (|r|/2)^2
+  if (x2 < kSeriesMax * kSeriesMax) {
+    c = cos_series(x2);
+    k = 0.5 * sinc_series(x2);
+    return;
+  }
+  const double x = std::sqrt(x2);
+  c = std::cos(x);
+  k = std::sin(x) / (2.0 * x);
+}
+}  // namespace detail
+
+// q turned by the rotation vector r (world frame), q <- turn(r) q, left unnormalised (for
+// free_rotation_top after it, which normalises).
+inline void turn_by(Quat& q, const Vec3& r) {
+  double c, k;
+  detail::turn_factors(r.squaredNorm(), c, k);
+  double w, x, y, z;
+  detail::quat_mul(c, k * r.x(), k * r.y(), k * r.z(), q.w(), q.x(), q.y(), q.z(), w, x, y, z);
+  q = Quat(w, x, y, z);
+}
+
+// free_rotation_symmetric for a spheroid (k = 0) from its TopInertia: q <- turn(L dt / I_b) q
+// turn(e_x, (L.u) (1/I_a - 1/I_b) dt), normalised. Equal to it to round-off
+// (RigidBody.TopDriftMatchesTheGeneralForms).
+inline void free_rotation_top(Quat& q, const TopInertia& top, const Vec3& L, double dt) {
+  const double qw = q.w(), qx = q.x(), qy = q.y(), qz = q.z();
+  const Vec3 u = spheroid_axis(q);
+  double sb, cb;  // about the body axis
+  sin_cos(0.5 * u.dot(L) * (top.inv_a - top.inv_b) * dt, sb, cb);
+  const double bw = qw * cb - qx * sb, bx = qw * sb + qx * cb, by = qy * cb + qz * sb, bz = qz * cb - qy * sb;
+  double ca, k;  // about L
+  const double s = dt * top.inv_b;
+  detail::turn_factors(s * s * L.squaredNorm(), ca, k);
+  k *= s;
+  double w, x, y, z;
+  detail::quat_mul(ca, k * L.x(), k * L.y(), k * L.z(), bw, bx, by, bz, w, x, y, z);
+  const double r = 1.0 / std::sqrt(w * w + x * x + y * y + z * z);  // round-off only
+  q = Quat(w * r, x * r, y * r, z * r);
 }
 
 // One full step under a constant torque.

@@ -75,6 +75,19 @@ TEST(RigidBody, SymmetricTopPrecessesAtAnalyticRate) {
   EXPECT_LT(r.momentum_drift, 1e-12);  // torque free: L is untouched up to round-off
 }
 
+TEST(RigidBody, DriftsTopPrecessesAtAnalyticRate) {
+  // The drift's form of the same exact rotation (free_rotation_top), on the same top.
+  const TopResult r = spin_top(1e-3, 100000, [](Quat& q, const Vec3& inertia, const Vec3& L, double dt) {
+    free_rotation_top(q, TopInertia(inertia), L, dt);
+  });
+  std::printf("drift's top, dt = 1e-3, 1e5 steps: precession error %.2e, nutation %.2e rad, |dE/E| %.2e\n",
+              r.precession_error, r.nutation, r.energy_drift);
+  EXPECT_LT(r.precession_error, 1e-11);
+  EXPECT_LT(r.nutation, 1e-11);
+  EXPECT_LT(r.energy_drift, 1e-12);
+  EXPECT_LT(r.momentum_drift, 1e-12);
+}
+
 TEST(RigidBody, SplittingPrecessesAtSecondOrderInDt) {
   // The splitting (for bodies with three different moments) on the same top: the analytic rate
   // to O(dt^2), energy bounded.
@@ -135,7 +148,7 @@ TEST(RigidBody, TorqueChangesAngularMomentumByItsImpulse) {
   EXPECT_NEAR(angle, 0.5 * (2.0 / 0.3) * 1.0, 1e-5);
 }
 
-// The spheroid's shortcuts against the general forms: AxisInertia's products against
+// The spheroid's shortcuts against the general forms: TopInertia's products against
 // R diag(I) R^T and its inverse (random orientations, a prolate and an oblate top), sin_cos's
 // series against libm for the small angles of a step and libm itself beyond them.
 TEST(RigidBody, SymmetricTopShortcutsMatchTheGeneralForms) {
@@ -147,10 +160,11 @@ TEST(RigidBody, SymmetricTopShortcutsMatchTheGeneralForms) {
       const Vec3 v(g(rng), g(rng), g(rng));
       const Eigen::Matrix3d R = q.toRotationMatrix();
       const Eigen::Matrix3d I = R * inertia.asDiagonal() * R.transpose();
-      const AxisInertia top(q, inertia);
+      const TopInertia top(inertia);
+      const Vec3 u = spheroid_axis(q);
       const Eigen::Matrix3d I_inv = R * inertia.cwiseInverse().asDiagonal() * R.transpose();
-      EXPECT_LT((top.times(v) - I * v).norm(), 1e-14 * v.norm()) << k;  // (a few ulps)
-      EXPECT_LT((top.inverse_times(v) - I_inv * v).norm(), 5e-14 * v.norm()) << k;
+      EXPECT_LT((top.times(u, v) - I * v).norm(), 1e-14 * v.norm()) << k;  // (a few ulps)
+      EXPECT_LT((top.inverse_times(u, v) - I_inv * v).norm(), 5e-14 * v.norm()) << k;
     }
   }
   std::uniform_real_distribution<double> u(-0.03125, 0.03125);
@@ -167,4 +181,38 @@ TEST(RigidBody, SymmetricTopShortcutsMatchTheGeneralForms) {
     EXPECT_EQ(s, std::sin(x));
     EXPECT_EQ(c, std::cos(x));
   }
+}
+
+// The drift's scalar forms (turn_by, free_rotation_top) against the general ones (AngleAxis,
+// free_rotation_symmetric) on random states: prolate and oblate tops,
+// turns within a step's (the series) and far beyond it (libm), L = 0.
+TEST(RigidBody, TopDriftMatchesTheGeneralForms) {
+  std::mt19937_64 rng(47);
+  std::normal_distribution<double> g;
+  long series = 0, libm = 0;
+  for (const Vec3& inertia : {Vec3(0.2, 0.7, 0.7), Vec3(0.9, 0.5, 0.5)}) {
+    const TopInertia top(inertia);
+    for (int k = 0; k < 20000; ++k) {
+      const Quat q0 = Quat(g(rng), g(rng), g(rng), g(rng)).normalized();
+      const Vec3 v(g(rng), g(rng), g(rng));
+      // |w| dt from 1e-6 to 10 rad
+      const double scale = std::pow(10.0, -6.0 + 7.0 * static_cast<double>(k % 100) / 99.0);
+      const Vec3 r = scale * Vec3(g(rng), g(rng), g(rng));
+      Quat turned = q0, reference = (Quat(Eigen::AngleAxisd(r.norm(), r.normalized())) * q0);
+      turn_by(turned, r);
+      EXPECT_LT((turned.coeffs() - reference.coeffs()).norm(), 1e-15) << k;
+      const double dt = 1e-3;
+      const Vec3 L = k % 1000 == 0 ? Vec3::Zero() : Vec3(scale / dt * inertia.y() * v);
+      Quat fast = q0, slow = q0;
+      free_rotation_top(fast, top, L, dt);
+      free_rotation_symmetric(0, slow, inertia, L, dt);
+      // (the angles' round-off: a few ulps of the angle)
+      const double angle = L.norm() * dt / inertia.y() + std::abs(spheroid_axis(q0).dot(L)) * dt / inertia.x();
+      EXPECT_LT((fast.coeffs() - slow.coeffs()).norm(), 1e-15 * (1.0 + angle)) << k;
+      EXPECT_NEAR(fast.norm(), 1.0, 1e-15) << k;
+      (0.5 * L.norm() * dt / inertia.y() < kSeriesMax ? series : libm) += 1;
+    }
+  }
+  EXPECT_GT(series, 10000);  // both branches taken
+  EXPECT_GT(libm, 10000);
 }
