@@ -80,32 +80,6 @@ void PairIncidence::build(const State& state) {
 
 namespace {
 
-// Adds a contact's dashpots to the damping matrix D of one of its bodies, in (v, w): with
-// G = gamma_t 1 + (gamma_n - gamma_t) n n^T the dashpot force on the body is -G (v + w x b) (its
-// own part), and its torque b x that, so D = J^T G J with J = [1, -[b]x]:
-//   D = [[G, -G [b]x], [[b]x G, -[b]x G [b]x]]
-//     = [[gt 1 + dg n n^T, .], [gt [b]x - dg c n^T, gt (|b|^2 1 - b b^T) + dg c c^T]],
-// dg = gamma_n - gamma_t, c = n x b (0 for a sphere, whose normal passes through its centre).
-inline void add_damping(DampingMatrix& m, double gamma_n, double gamma_t, const Vec3& n, const Vec3& b) {
-  double* d = m.lower;
-  const double gt = gamma_t, dg = gamma_n - gamma_t;
-  const Vec3 c = n.cross(b);
-  const double bb = b.squaredNorm();
-  d[0] += gt + dg * n[0] * n[0];
-  d[1] += dg * n[1] * n[0];
-  d[2] += gt + dg * n[1] * n[1];
-  d[3] += dg * n[2] * n[0];
-  d[4] += dg * n[2] * n[1];
-  d[5] += gt + dg * n[2] * n[2];
-  const double bx[3][3] = {{0.0, -b.z(), b.y()}, {b.z(), 0.0, -b.x()}, {-b.y(), b.x(), 0.0}};
-  for (int r = 0; r < 3; ++r) {
-    double* row = d + DampingMatrix::index(3 + r, 0);
-    for (int col = 0; col < 3; ++col) row[col] += gt * bx[r][col] - dg * c[r] * n[col];
-    for (int q = 0; q <= r; ++q)
-      row[3 + q] += gt * ((r == q ? bb : 0.0) - b[r] * b[q]) + dg * c[r] * c[q];
-  }
-}
-
 // The same sums for a sphere, whose normals pass through its centre (b parallel to n, c = 0):
 // A = (sum gt) 1 + sum dg n n^T, B = [sum gt b]x, C = (sum gt |b|^2) 1 - sum gt b b^T.
 struct SphereDamping {
@@ -213,18 +187,84 @@ struct SphereBatch {
 // its damping matrix: by the Schur complement of the translational block, with closed-form
 // 3 x 3 inverses (the matrix is symmetric positive definite). One by one, with Eigen's inverses,
 // the solve took about 100 ns per spheroid.
+//
+// The damping matrix D of each lane (its particle's own part of the Jacobian -d(F, T)/d(v, w) of
+// its contacts' dashpots; the lower triangle of the symmetric 6 x 6 in (v, w), row by row: entry
+// (i, j), j <= i, at i (i + 1) / 2 + j) is summed in the lanes too: gather() stages the dashpots
+// of each touching contact in the lane its particle will take (begin(), stage()), and
+// sum_staged() adds them up, kStaged at a time. Summed one particle at a time, its 21
+// read-modify-writes per contact took a quarter of the AR 2.5 sums' samples.
 struct SpheroidBatch {
-  static constexpr int kLanes = 8;
+  static constexpr int kLanes = 8, kStaged = 8;
   int n = 0;
   int particle[kLanes];
   alignas(64) double d[21][kLanes], mass[kLanes], ia[kLanes], ib[kLanes], u[3][kLanes], rv[3][kLanes], rw[3][kLanes];
   alignas(64) double f_d[3][kLanes], t_d[3][kLanes];  // out: D dx, force and torque
+  // contacts staged per lane: gamma_t, gamma_n - gamma_t, the normal n and the branch b
+  int staged[kLanes] = {};
+  alignas(64) double s_gt[kStaged][kLanes], s_dg[kStaged][kLanes], s_n[3][kStaged][kLanes], s_b[3][kStaged][kLanes];
 
-  void add(int p, const DampingMatrix& m, double mass_p, const Vec3& inertia_body, const Vec3& axis, const Vec3& r_v,
-           const Vec3& r_w) {
+  // A particle's sums begin: it will take lane n.
+  void begin() {
+    for (int k = 0; k < 21; ++k) d[k][n] = 0.0;
+    staged[n] = 0;
+  }
+  // One of its touching contacts, with dashpots gamma_n, gamma_t, normal n and branch b.
+  void stage(double gamma_n, double gamma_t, const Vec3& normal, const Vec3& b) {
+    if (staged[n] == kStaged) sum_staged();
+    const int c = staged[n]++;
+    s_gt[c][n] = gamma_t, s_dg[c][n] = gamma_n - gamma_t;
+    for (int k = 0; k < 3; ++k) s_n[k][c][n] = normal[k], s_b[k][c][n] = b[k];
+  }
+  // Adds the staged contacts to their lanes' D, each lane's in the order staged (so a lane's sum
+  // does not depend on when this runs, nor on the other lanes), and empties the stage. A contact's
+  // dashpots give its body -G (v + w x b) as force, G = gt 1 + dg n n^T, and b x that as torque, so
+  // D = J^T G J with J = [1, -[b]x]:
+  //   D = [[G, -G [b]x], [[b]x G, -[b]x G [b]x]]
+  //     = [[gt 1 + dg n n^T, .], [gt [b]x - dg c n^T, gt (|b|^2 1 - b b^T) + dg c c^T]],
+  // c = n x b.
+  void sum_staged() {
+    int most = 0;
+    for (int l = 0; l < kLanes; ++l) most = std::max(most, staged[l]);
+    for (int c = 0; c < most; ++c) {
+#pragma omp simd
+      for (int l = 0; l < kLanes; ++l) {
+        const bool on = c < staged[l];  // (selected, not multiplied: the unused slots hold anything)
+        const double gt = on ? s_gt[c][l] : 0.0, dg = on ? s_dg[c][l] : 0.0;
+        const double n0 = on ? s_n[0][c][l] : 0.0, n1 = on ? s_n[1][c][l] : 0.0, n2 = on ? s_n[2][c][l] : 0.0;
+        const double b0 = on ? s_b[0][c][l] : 0.0, b1 = on ? s_b[1][c][l] : 0.0, b2 = on ? s_b[2][c][l] : 0.0;
+        const double c0 = n1 * b2 - n2 * b1, c1 = n2 * b0 - n0 * b2, c2 = n0 * b1 - n1 * b0;
+        const double bb = b0 * b0 + b1 * b1 + b2 * b2;
+        d[0][l] += gt + dg * n0 * n0;
+        d[1][l] += dg * n1 * n0;
+        d[2][l] += gt + dg * n1 * n1;
+        d[3][l] += dg * n2 * n0;
+        d[4][l] += dg * n2 * n1;
+        d[5][l] += gt + dg * n2 * n2;
+        // rows of [b]x: (0, -b2, b1), (b2, 0, -b0), (-b1, b0, 0)
+        d[6][l] += -(dg * c0 * n0);
+        d[7][l] += -gt * b2 - dg * c0 * n1;
+        d[8][l] += gt * b1 - dg * c0 * n2;
+        d[9][l] += gt * (bb - b0 * b0) + dg * c0 * c0;
+        d[10][l] += gt * b2 - dg * c1 * n0;
+        d[11][l] += -(dg * c1 * n1);
+        d[12][l] += -gt * b0 - dg * c1 * n2;
+        d[13][l] += gt * -(b1 * b0) + dg * c1 * c0;
+        d[14][l] += gt * (bb - b1 * b1) + dg * c1 * c1;
+        d[15][l] += -gt * b1 - dg * c2 * n0;
+        d[16][l] += gt * b0 - dg * c2 * n1;
+        d[17][l] += -(dg * c2 * n2);
+        d[18][l] += gt * -(b2 * b0) + dg * c2 * c0;
+        d[19][l] += gt * -(b2 * b1) + dg * c2 * c1;
+        d[20][l] += gt * (bb - b2 * b2) + dg * c2 * c2;
+      }
+    }
+    for (int l = 0; l < kLanes; ++l) staged[l] = 0;
+  }
+  // The particle whose sums began (begin()) takes lane n, with its D as staged.
+  void add(int p, double mass_p, const Vec3& inertia_body, const Vec3& axis, const Vec3& r_v, const Vec3& r_w) {
     const int l = n++;
     particle[l] = p;
-    for (int k = 0; k < 21; ++k) d[k][l] = m.lower[k];
     mass[l] = mass_p, ia[l] = inertia_body.x(), ib[l] = inertia_body.y();
     for (int k = 0; k < 3; ++k) u[k][l] = axis[k], rv[k][l] = r_v[k], rw[k][l] = r_w[k];
   }
@@ -233,6 +273,7 @@ struct SpheroidBatch {
     return inertia_body.y() * v + (inertia_body.x() - inertia_body.y()) * axis.dot(v) * axis;
   }
   void solve(double h) {
+    sum_staged();
     for (int l = n; l < kLanes; ++l) {  // padding: no damping, unit mass and inertia
       for (int k = 0; k < 21; ++k) d[k][l] = 0.0;
       mass[l] = ia[l] = ib[l] = 1.0;
@@ -327,7 +368,8 @@ template <bool Sphere>
             std::conditional_t<Sphere, SphereBatch, SpheroidBatch>& batch) {
   Vec3 fo = Vec3::Zero(), fc = Vec3::Zero(), to = Vec3::Zero(), tc = Vec3::Zero();
   Vec3 fd = Vec3::Zero(), td = Vec3::Zero(), ft = Vec3::Zero(), tt = Vec3::Zero();  // ft, tt: touching pairs
-  std::conditional_t<Sphere, SphereDamping, DampingMatrix> damping;
+  std::conditional_t<Sphere, SphereDamping, char> damping;  // (a spheroid's is summed in its batch)
+  if constexpr (!Sphere) batch.begin();
   bool damped = false;
   const Species& sp = model.species[state.species[p]];
   const double radius = sp.radius;  // (spheres)
@@ -347,7 +389,7 @@ template <bool Sphere>
       const auto& [damp_n, damp_t] = pf.dashpots[static_cast<std::size_t>(r.dashpots)];
       if (damp_n != 0.0 || damp_t != 0.0) {
         if constexpr (Sphere) damping.add(damp_n, damp_t, r.normal, b);
-        else add_damping(damping, damp_n, damp_t, r.normal, b);
+        else batch.stage(damp_n, damp_t, r.normal, b);
         damped = true;
       }
       return;
@@ -407,7 +449,7 @@ template <bool Sphere>
     } else {  // likewise (SpheroidBatch); a spheroid's inertia is symmetric about its axis
       const Vec3 axis = spheroid_axis(state.q[p]);
       const Vec3 rw = SpheroidBatch::inertia_times(sp.inertia_body, axis, state.w[p] - pred.w[p]) + h * tc;
-      batch.add(p, damping, sp.mass, sp.inertia_body, axis, rv, rw);
+      batch.add(p, sp.mass, sp.inertia_body, axis, rv, rw);
     }
   }
   out.f_open[p] = fo;

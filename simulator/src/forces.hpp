@@ -108,13 +108,6 @@ struct ParticleForces {
   std::vector<Vec3> f_drift, t_drift;
 };
 
-// A particle's damping matrix: its own part of the Jacobian -d(F, T)/d(v, w) of its contacts'
-// dashpots, doubled for contacts between two free bodies (accumulate()).
-struct DampingMatrix {
-  double lower[21] = {};  // the lower triangle of the symmetric 6 x 6, row by row, in (v, w)
-  static constexpr int index(int i, int j) { return i * (i + 1) / 2 + j; }  // j <= i
-};
-
 // Which pairs touch each bulk particle, in pair order (CSR): entries of particle p are
 // entry[start[p]] .. entry[start[p+1]-1], each 2 k for "p is i of pair k" or 2 k + 1 for "p is j".
 // Rebuilt with the Verlet list; gathering through it sums each particle's forces in pair order,

@@ -29,7 +29,11 @@ Model scene(bool spheroids = false) {
                    Vec3(90, 10, 10), {false, false, false}, Vec3(0, 0, -9.81), 1.0);
 }
 
-// kBulk bulk particles 4 apart along x, in random orientations, each touching 3 fixed spheres
+// Fixed spheres touching bulk particle p: 3, or (varied) from 1 to 13, more than a spheroid batch
+// stages per lane (SpheroidBatch::kStaged, 8) for some.
+int posts_of(int p, bool varied) { return varied ? 1 + (5 * p) % 13 : 3; }
+
+// kBulk bulk particles 4 apart along x, in random orientations, each touching posts_of(p) fixed spheres
 // along the outward normals of random points of its surface (overlap 0.02), with random
 // velocities; `reversed` numbers the same bulk particles backwards. The predicted velocities
 // differ from the velocities by a random kick.
@@ -37,7 +41,7 @@ struct Scene {
   State state;
   Predicted pred;
 };
-Scene make(const Model& m, bool reversed) {
+Scene make(const Model& m, bool reversed, bool varied = false) {
   std::mt19937_64 rng(5);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   auto random_vec = [&] { return Vec3(u(rng), u(rng), u(rng)); };
@@ -51,7 +55,7 @@ Scene make(const Model& m, bool reversed) {
     bulk[p] = {0, x, random_vec(), random_vec(), q};
     pv[p] = bulk[p].v + 0.1 * random_vec();
     pw[p] = bulk[p].w + 0.1 * random_vec();
-    for (int c = 0; c < 3; ++c) {
+    for (int c = 0; c < posts_of(p, varied); ++c) {
       const Vec3 foot = axes.cwiseProduct(random_vec().normalized());  // body frame, on the surface
       const Vec3 n = foot.cwiseQuotient(axes.cwiseProduct(axes)).normalized();
       posts.push_back({1, x + q * (foot + (r_post - 0.02) * n)});
@@ -177,8 +181,8 @@ TEST(Sums, SphereCorrectionSolvesItsDampedSystem) {
 
 // The same bulk particles numbered backwards: each takes another lane among other partners, and
 // its sums come out the same bit for bit.
-void expect_lane_independent(const Model& m) {
-  Scene a = make(m, false), b = make(m, true);
+void expect_lane_independent(const Model& m, bool varied = false) {
+  Scene a = make(m, false, varied), b = make(m, true, varied);
   const Sums ra = evaluate(m, a), rb = evaluate(m, b);
   for (int p = 0; p < kBulk; ++p) {
     const int q = kBulk - 1 - p;
@@ -194,17 +198,26 @@ TEST(Sums, SphereResultDoesNotDependOnItsLaneOrBatch) { expect_lane_independent(
 
 // A spheroid's correction (SpheroidBatch) against the dense solve, with its world-frame inertia
 // R diag(I_body) R^T and the branch vectors of the pair records.
-TEST(Sums, SpheroidCorrectionSolvesItsDampedSystem) {
+// (varied: from 1 to 13 contacts per spheroid, so that some lanes' staged contacts are summed
+// while others' particles are still being gathered)
+void expect_spheroids_corrected(bool varied) {
   const Model m = scene(true);
-  Scene s = make(m, false);
+  Scene s = make(m, false, varied);
   const Sums r = evaluate(m, s);
-  int touching = 0;
+  int touching = 0, expected = 0;
   for (int p = 0; p < kBulk; ++p) {
     const Eigen::Matrix3d R = s.state.q[p].toRotationMatrix();
     expect_corrected(r, p, dense_correction(m, s, r, p, R * m.species[0].inertia_body.asDiagonal() * R.transpose(),
                                             touching));
+    expected += posts_of(p, varied);
   }
-  EXPECT_EQ(touching, 3 * kBulk);
+  EXPECT_EQ(touching, expected);
 }
 
-TEST(Sums, SpheroidResultDoesNotDependOnItsLaneOrBatch) { expect_lane_independent(scene(true)); }
+TEST(Sums, SpheroidCorrectionSolvesItsDampedSystem) { expect_spheroids_corrected(false); }
+TEST(Sums, SpheroidCorrectionHoldsForManyContacts) { expect_spheroids_corrected(true); }
+
+TEST(Sums, SpheroidResultDoesNotDependOnItsLaneOrBatch) {
+  expect_lane_independent(scene(true));
+  expect_lane_independent(scene(true), true);
+}
