@@ -205,16 +205,26 @@ void build_list(const Model& model, State& state) {
         for (int c = 0; c < count[0]; ++c) {
           if (gap2[2][a] + gap2[1][b] + gap2[0][c] > reach2) continue;
           const int cell_id = grid.index(cells[0][c], cells[1][b], cells[2][a]);
-          // Members are in ascending order: those up to i are skipped at once.
           const int* first = members.data() + start[cell_id];
           const int* last = members.data() + start[cell_id + 1];
           const Vec3 image = xi - Vec3(shift[0][c], shift[1][b], shift[2][a]);  // x_i, seen from the cell
-          for (const int* m = std::upper_bound(first, last, i); m < last; ++m) {
+          // The members j > i within reach, appended without a branch (about one in ten is taken,
+          // as good as at random): room for all, then cut back. With a branch per member and a
+          // binary search for the first j > i, the neighbour stage at AR 2.5 took 0.087 ms/step
+          // on 1 thread, 0.073 so.
+          const int* m = first;
+          const std::size_t base = out.size();
+          out.resize(base + static_cast<std::size_t>(last - m));
+          int* taken = out.data() + base;
+          std::size_t n_taken = 0;
+          for (; m < last; ++m) {
             const Member& other = packed[static_cast<std::size_t>(m - members.data())];
             const double cut = ri + other.r + skin;
             const Vec3 d = repeats ? min_image(dom, xi, other.x) : Vec3(other.x - image);
-            if (d.squaredNorm() < cut * cut) out.push_back(*m);
+            taken[n_taken] = *m;
+            n_taken += (d.squaredNorm() < cut * cut) & (*m > i);
           }
+          out.resize(base + n_taken);
         }
     for (int j : oversize) {
       const double cut = ri + model.species[state.species[j]].radius + skin;
