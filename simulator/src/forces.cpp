@@ -80,8 +80,9 @@ void PairIncidence::build(const State& state) {
 
 namespace {
 
-// The same sums for a sphere, whose normals pass through its centre (b parallel to n, c = 0):
-// A = (sum gt) 1 + sum dg n n^T, B = [sum gt b]x, C = (sum gt |b|^2) 1 - sum gt b b^T.
+// A sphere's damping matrix (SpheroidBatch::sum_staged has the general one), whose normals pass
+// through its centre (b parallel to n, c = n x b = 0): A = (sum gt) 1 + sum dg n n^T,
+// B = [sum gt b]x, C = (sum gt |b|^2) 1 - sum gt b b^T.
 struct SphereDamping {
   double gt = 0.0, gbb = 0.0;
   double nn[6] = {}, bb[6] = {};  // sum dg n n^T, sum gt b b^T (xx, yx, yy, zx, zy, zz)
