@@ -269,10 +269,6 @@ struct SpheroidBatch {
     mass[l] = mass_p, ia[l] = inertia_body.x(), ib[l] = inertia_body.y();
     for (int k = 0; k < 3; ++k) u[k][l] = axis[k], rv[k][l] = r_v[k], rw[k][l] = r_w[k];
   }
-  // r_w of a spheroid: I (w - w*) + h t, with I from its axis as above.
-  static Vec3 inertia_times(const Vec3& inertia_body, const Vec3& axis, const Vec3& v) {
-    return inertia_body.y() * v + (inertia_body.x() - inertia_body.y()) * axis.dot(v) * axis;
-  }
   void solve(double h) {
     sum_staged();
     for (int l = n; l < kLanes; ++l) {  // padding: no damping, unit mass and inertia
@@ -449,7 +445,8 @@ template <bool Sphere>
       batch.add(p, damping, sp.mass, sp.inertia, rv, sp.inertia * (state.w[p] - pred.w[p]) + h * tc);
     } else {  // likewise (SpheroidBatch); a spheroid's inertia is symmetric about its axis
       const Vec3 axis = spheroid_axis(state.q[p]);
-      const Vec3 rw = SpheroidBatch::inertia_times(sp.inertia_body, axis, state.w[p] - pred.w[p]) + h * tc;
+      const Vec3 rw =
+          TopInertia::times(sp.inertia_body.x(), sp.inertia_body.y(), axis, state.w[p] - pred.w[p]) + h * tc;
       batch.add(p, sp.mass, sp.inertia_body, axis, rv, rw);
     }
   }

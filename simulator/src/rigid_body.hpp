@@ -153,8 +153,12 @@ struct TopInertia {
   TopInertia() = default;
   explicit TopInertia(const Vec3& inertia_body)
       : i_a(inertia_body.x()), i_b(inertia_body.y()), inv_a(1.0 / inertia_body.x()), inv_b(1.0 / inertia_body.y()) {}
-  // I v and I^-1 v, for the axis u
-  Vec3 times(const Vec3& u, const Vec3& v) const { return i_b * v + ((i_a - i_b) * u.dot(v)) * u; }
+  // I v and I^-1 v, for the axis u (the product also from the moments alone, for a loop that has
+  // the species at hand)
+  static Vec3 times(double i_a, double i_b, const Vec3& u, const Vec3& v) {
+    return i_b * v + ((i_a - i_b) * u.dot(v)) * u;
+  }
+  Vec3 times(const Vec3& u, const Vec3& v) const { return times(i_a, i_b, u, v); }
   Vec3 inverse_times(const Vec3& u, const Vec3& v) const { return inv_b * v + ((inv_a - inv_b) * u.dot(v)) * u; }
 };
 
