@@ -9,6 +9,9 @@ add_executable(bench-timestep bench_timestep.cpp)
 target_link_libraries(bench-timestep PRIVATE tumbler_sim CLI11::CLI11)
 # the physics tests' model builders (header only)
 target_include_directories(bench-timestep PRIVATE ${PROJECT_SOURCE_DIR}/tests/simulator)
+# The storage section: a full-precision trajectory written again with other output keys.
+add_executable(recode-trajectory recode_trajectory.cpp)
+target_link_libraries(recode-trajectory PRIVATE tumbler_sim CLI11::CLI11 nlohmann_json::nlohmann_json)
 add_executable(bench-solver bench_solver.cpp)
 target_link_libraries(bench-solver PRIVATE tumbler_sim CLI11::CLI11)
 

@@ -171,7 +171,11 @@ int main(int argc, char** argv) {
     }
     if (solver_tolerance > 0) timed.solver.tolerance = solver_tolerance;
     if (solver_cap > 0) timed.solver.max_iterations = solver_cap;
-    if (!trajectory.empty()) timed.output.contacts = false;  // frames without contacts
+    if (!trajectory.empty()) {  // particle frames only, as computed
+      timed.output.contacts = false;
+      timed.output.tracks_every = 0;
+      timed.output.precision = Precision::Double;
+    }
     Simulation sim(timed, start);
     std::unique_ptr<TrajectoryWriter> traj;
     // a frame every `every` steps, the first at the start
@@ -179,7 +183,7 @@ int main(int argc, char** argv) {
     double first_frame = start.time, last_frame = start.time;
     if (!trajectory.empty()) {
       traj = TrajectoryWriter::create(trajectory, timed, sim.state());
-      traj->write_frame(timed, sim.state(), {});
+      traj->write_frame(Stream::Particles, sim.state());
     }
     const auto t0 = Clock::now();
     double contacts = 0;
@@ -187,15 +191,15 @@ int main(int argc, char** argv) {
       sim.step();
       if (!sim.failure().empty()) throw std::runtime_error("timed steps failed at step " + std::to_string(k) + ": " + sim.failure());
       if (traj && (k + 1) % every == 0) {
-        traj->write_frame(timed, sim.state(), {});
+        traj->write_frame(Stream::Particles, sim.state());
         last_frame = sim.state().time;
       }
       contacts += static_cast<double>(sim.counters().contacts_last);
     }
     const double wall = seconds_since(t0);
-    if (traj) traj->flush();
+    if (traj) traj->finish();
     nlohmann::json j;
-    if (traj) j["trajectory"] = {{"path", trajectory}, {"frames", traj->frames()}, {"first_time", first_frame},
+    if (traj) j["trajectory"] = {{"path", trajectory}, {"frames", traj->frames(Stream::Particles)}, {"first_time", first_frame},
                                  {"last_time", last_frame}};
     j["ms_per_step"] = 1e3 * wall / static_cast<double>(steps);
     j["threads"] = threads;

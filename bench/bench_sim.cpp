@@ -2,14 +2,18 @@
 //
 // The first run fills the drum (insert, settle) and rotates it for --warmup time units so a
 // flowing layer exists, then caches that state as a checkpoint (build/bench-cache/); later runs
-// start from the cache. It then times --steps steps, prints the table of time per stage and, as
-// its last line, a JSON object with ms_per_step, threads, steps, contacts. On 2 threads or more
+// start from the cache. It then times --steps steps, writing the trajectory frames the scene's
+// default output keys ask for (particle, contact and track frames at their intervals, into
+// <cache>/bench-sim-trajectory.h5; --no-output: none), prints the table of time per stage (the
+// writing is the "output" stage) and, as its last line, a JSON object with ms_per_step, the output
+// stage's ms_per_step and share, threads, steps, contacts. On 2 threads or more
 // it also measures the host's core-to-core round trip before and after (core_latency.hpp): the
 // 2-thread step depends on it.
 #include "checkpoint.hpp"
 #include "core_latency.hpp"
 #include "scene.hpp"
 #include "simulation.hpp"
+#include "trajectory.hpp"
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -18,6 +22,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 
 using namespace tumbler;
 
@@ -28,12 +33,14 @@ int main(int argc, char** argv) {
   std::int64_t steps = 20000;
   std::string cache = "build/bench-cache";
   double skin = -1.0;
+  bool no_output = false;
   app.add_option("--ar", ar, "spheroid aspect ratio");
   app.add_option("--threads", threads, "OpenMP threads");
   app.add_option("--steps", steps, "steps to time");
   app.add_option("--warmup", warmup, "time units of rotation before timing (when filling)");
   app.add_option("--cache", cache, "folder for the filled-drum checkpoint");
   app.add_option("--skin", skin, "Verlet skin for the timed steps (default: the scene's)");
+  app.add_flag("--no-output", no_output, "write no trajectory frames during the timed steps");
   CLI11_PARSE(app, argc, argv);
   omp_set_num_threads(threads);
 
@@ -77,6 +84,14 @@ int main(int argc, char** argv) {
     Model timed = scene.model;
     if (skin > 0) timed.skin = skin;
     Simulation sim(timed, start);
+    // The frames a run writes: a slot every `every` steps, each stream on its multiple of slots.
+    const OutputSpec& o = timed.output;
+    const std::int64_t every = std::max<std::int64_t>(1, std::llround(o.interval / timed.dt));
+    std::unique_ptr<TrajectoryWriter> traj;
+    if (!no_output) {
+      ScopedTimer t(sim.times(), Timer::Output);
+      traj = TrajectoryWriter::create((fs::path(cache) / "bench-sim-trajectory.h5").string(), timed, sim.state());
+    }
     const double round_trip_before = threads >= 2 ? bench::core_round_trip_ns() : -1.0;
     const auto t0 = std::chrono::steady_clock::now();
     double contacts = 0, pairs = 0;
@@ -84,6 +99,17 @@ int main(int argc, char** argv) {
       sim.step();
       contacts += static_cast<double>(sim.counters().contacts_last);
       pairs += static_cast<double>(sim.state().pairs.size());
+      if (!traj || (k + 1) % every != 0) continue;
+      ScopedTimer t(sim.times(), Timer::Output);
+      const std::int64_t slot = (k + 1) / every;
+      traj->write_frame(Stream::Particles, sim.state());
+      if (o.contacts && slot % o.contacts_every == 0) traj->write_frame(Stream::Contacts, sim.state(), sim.contacts());
+      if (o.tracks_every > 0 && slot % o.tracks_every == 0) traj->write_frame(Stream::Tracks, sim.state());
+    }
+    if (traj) {
+      ScopedTimer t(sim.times(), Timer::Output);
+      traj->finish();
+      traj.reset();
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const double round_trip_after = threads >= 2 ? bench::core_round_trip_ns() : -1.0;
@@ -109,6 +135,9 @@ int main(int argc, char** argv) {
     }
     nlohmann::json j;
     j["ms_per_step"] = 1e3 * wall / static_cast<double>(steps);
+    const double output = t.seconds[static_cast<int>(Timer::Output)];
+    j["output_ms_per_step"] = 1e3 * output / static_cast<double>(steps);  // writing the trajectory frames
+    j["output_share"] = wall > 0 ? output / wall : 0.0;
     j["threads"] = threads;
     j["steps"] = steps;
     j["contacts"] = contacts / static_cast<double>(steps);

@@ -22,7 +22,8 @@ TITLE = "cgtool: frame stride, grid and kernel against time and error"
 # paper's S) at the default Δt_out = 0.01.
 FULL = dict(
     sim=["--ar", "2.5", "--set", "drum.radius=6", "--set", "drum.n_spheres=160", "--set", "drum.n_spheroids=160",
-         "--set", "drum.rotations=0.5", "--set", "drum.output_rotations=1.5"],
+         "--set", "drum.rotations=0.5", "--set", "drum.output_rotations=1.5"] + [
+         "--set", "output.interval=0.01", "--set", "output.precision=double", "--set", "output.tracks_interval=0"],
     dt_out=[0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0],
     grids=[20, 24, 30, 40, 60, 80, 120],  # 24²: the paper drum's Δx/c = 0.5 on this 12 d square
     widths=[0.5, 0.75, 1.0, 1.5, 2.0],
@@ -31,7 +32,8 @@ FULL = dict(
 )
 QUICK = dict(
     sim=["--ar", "2.5", "--set", "drum.radius=6", "--set", "drum.n_spheres=80", "--set", "drum.n_spheroids=80",
-         "--set", "drum.rotations=0.25", "--set", "drum.output_rotations=0.05"],
+         "--set", "drum.rotations=0.25", "--set", "drum.output_rotations=0.05", "--set", "output.interval=0.01",
+         "--set", "output.precision=double", "--set", "output.tracks_interval=0"],
     dt_out=[0.01, 0.1], grids=[20, 40], widths=[0.5, 1.0], sweep_stride=1, width_grid=40,
 )
 BASE = {"grid": 60, "width": 1.0, "kernel": "lucy"}   # cgtool's and pipeline/cg.toml's defaults

@@ -5,7 +5,7 @@ whether its figures support keeping it, and the figures that decide it. This sec
 lists them together, and checks that the default each section measured against is the default the
 tools really have: the simulator's from `tumbler-sim --print-scene` (the built-in paper drum), the
 coarse-graining's from tumbler-cg's resolved options (recorded by a run without options, the
-precision section's) and from pipeline/cg.toml (what `make pipeline` uses). A mismatch stops the
+storage section's reference) and from pipeline/cg.toml (what `make pipeline` uses). A mismatch stops the
 run: the section's verdict would be about a setting nobody uses.
 """
 import json
@@ -42,10 +42,10 @@ CG_KEYS = {"stride": ("stride",), "grid.nx, grid.nz": ("grid", "nx"), "kernel.ty
 
 def cg_defaults(ctx):
     """tumbler-cg's built-in defaults (from a run given no options) and pipeline/cg.toml's."""
-    summary = os.path.join(ctx.cache, "precision", "scratch", "double", "cg-summary.json")
+    summary = os.path.join(ctx.cache, "storage", "scratch", "reference", "cg-summary.json")
     if not os.path.exists(summary):
-        raise BenchError(f"{summary} is missing: the precision section's CG run (no options but blocks) records "
-                         "tumbler-cg's defaults; run it first (--only precision --only defaults)")
+        raise BenchError(f"{summary} is missing: the storage section's CG run of its reference (no options but "
+                         "blocks) records tumbler-cg's defaults; run it first (--only storage --only defaults)")
     with open(summary) as f:
         opts = json.load(f)["options"]
     with open(os.path.join(REPO, "pipeline", "cg.toml"), "rb") as f:

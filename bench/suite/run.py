@@ -28,7 +28,7 @@ sys.path.insert(0, HERE)
 from suite import BenchError, Context  # noqa: E402
 
 # The registry: module names in run order. A new section is a module here plus a line here.
-SECTIONS = ["cg_settings", "precision", "sim_timestep", "sim_flow", "sim_skin", "sim_solver", "sim_scaling",
+SECTIONS = ["cg_settings", "storage", "sim_timestep", "sim_flow", "sim_skin", "sim_solver", "sim_scaling",
             "defaults"]
 DECISIONS = "benchmarks/decisions.json"  # under OUT: what each section said about the defaults (ctx.decide)
 
@@ -120,6 +120,9 @@ def main():
     p.add_argument("--quick", action="store_true", help="small inputs: a check, not the benchmark")
     p.add_argument("--threads", type=int, default=1, help="threads for every tool run (default 1)")
     p.add_argument("--list", action="store_true", help="print the sections and exit")
+    p.add_argument("--storage-reference", metavar="TRAJECTORY",
+                   help="storage section: an existing full-precision run (double, frames every 0.01 with contacts "
+                        "on every frame) instead of simulating one")
     args = p.parse_args()
     if args.list:
         for name in SECTIONS:
@@ -136,6 +139,7 @@ def main():
     md_path = os.path.join(args.out, "benchmarks.md")
     kept = kept_sections(md_path) if args.only else {}
     ctx = Context(args.build, args.out, args.quick, args.threads)
+    ctx.storage_reference = args.storage_reference
     rev = commit()  # before the sections write their figures
     stamp = f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, commit {rev}"
     ctx.order = SECTIONS

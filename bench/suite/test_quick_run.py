@@ -85,17 +85,23 @@ class QuickRun(unittest.TestCase):
                 if r is not refs[0]:
                     self.assertGreater(max(numbers(r[first_error:])), 0, r)
 
-    def test_precision(self):
-        text, found = self.run_section("precision")
-        check = [(h, r) for h, r in found if "largest difference / float spacing" in h]
-        self.assertEqual(len(check), 1)
-        for r in check[0][1]:
-            self.assertLessEqual(float(r[-1]), 0.5, r)
-        fields = [(h, r) for h, r in found if h == ["field", "max", "rms"]][0][1]
-        for r in fields:  # float rounding (~1e-7 relative) must show, but stay far below 1 %
-            self.assertLess(float(r[2]), 1e-2, r)
-        sizes = [(h, r) for h, r in found if "size (MB)" in h][0][1]
-        self.assertLess(float(sizes[1][1]), float(sizes[0][1]))
+    def test_storage(self):
+        text, found = self.run_section("storage")
+        sizes = {r[0]: r for h, r in [(h, r) for h, rows in found if "size (GB)" in h for r in rows]}
+        ref = sizes["double, 0.01 (reference)"]
+        # fewer frames and fewer bytes per value: smaller files, in the order of the variants
+        self.assertLess(float(sizes["double, 0.05"][1]), float(sizes["double, 0.02"][1]))
+        self.assertLess(float(sizes["double, 0.02"][1]), float(ref[1]))
+        self.assertLess(float(sizes["single, 0.03"][2]), float(sizes["double, 0.03"][2]))  # kB per particle frame
+        self.assertLess(float(sizes["fixed 3, 0.03"][2]), float(sizes["single, 0.03"][2]))
+        self.assertLess(float(sizes["fixed 2, 0.03"][3]), float(sizes["fixed 4, 0.03"][3]))  # kB per contact frame
+        errors = [(h, rows) for h, rows in found if "worst rise" in h][0]
+        by_label = {r[0]: r for r in errors[1]}
+        self.assertTrue(all(float(c) == 0 for c in by_label["double, 0.01 (reference)"][1:6]))
+        for label, r in by_label.items():
+            if label != "double, 0.01 (reference)":  # every variant changes the fields a little
+                self.assertGreater(max(numbers(r[1:5])), 0, r)
+        self.assertIn("**Defaults.**", text)
 
     # --- the simulator sections -------------------------------------------------------------
     def test_sim_timestep(self):
@@ -202,15 +208,16 @@ class QuickRun(unittest.TestCase):
     def test_defaults(self):
         out = tempfile.mkdtemp(prefix="bench-defaults-")
         cmd = [sys.executable, os.path.join(HERE, "run.py"), "--build", BUILD, "--out", out, "--quick"]
-        p = subprocess.run(cmd + ["--only", "precision", "--only", "sim_skin", "--only", "defaults"],
+        p = subprocess.run(cmd + ["--only", "storage", "--only", "sim_skin", "--only", "defaults"],
                            capture_output=True, text=True)
         self.assertEqual(p.returncode, 0, p.stderr[-3000:])
         with open(os.path.join(out, "benchmarks.md")) as f:
             text = f.read()
         section = text[text.index("<!-- section defaults begin -->"):]
         rows = [r for h, r in tables(section) if "supported by the data" in h][0]
-        self.assertEqual(sorted(r[0] for r in rows), ["`output.precision`", "`time.rebuild`", "`time.skin`"])
-        self.assertEqual(sorted(r[2] for r in rows), ["precision", "sim_skin", "sim_skin"])  # measured now: no date
+        self.assertEqual(sorted(r[0] for r in rows),
+                         ["`output.interval`", "`output.precision`", "`time.rebuild`", "`time.skin`"])
+        self.assertEqual(sorted(r[2] for r in rows), ["sim_skin", "sim_skin", "storage", "storage"])  # measured now
         # A section that measured against a default the tools do not have stops the run (exit 2): the
         # kept sim_skin verdict is edited to claim the skin was 0.3.
         path = os.path.join(out, "benchmarks", "decisions.json")

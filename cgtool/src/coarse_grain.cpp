@@ -109,12 +109,16 @@ struct Plan {
 Plan plan_frames(const TrajectoryReader& reader, const Resolved& rs, const Options& opt, std::int64_t cycle_to) {
   const TrajectoryMeta& m = reader.meta();
   Plan p;
-  p.eps = 1e-9 * std::max({1.0, std::abs(rs.t_start), std::abs(rs.t_end)});
+  p.eps = window_tolerance(rs.t_start, rs.t_end);
   p.f0 = reader.first_frame_at_or_after(rs.t_start - p.eps);
   const std::int64_t f1 = reader.first_frame_at_or_after(rs.t_end + p.eps);
   p.stride = opt.stride;
   p.nw = f1 > p.f0 ? (f1 - p.f0 + p.stride - 1) / p.stride : 0;
   p.n = std::max(p.nw, cycle_to);
+  if (p.nw == 0 && m.version_major >= 2)
+    throw InputError(window_refused(m, rs.t_start, rs.t_end,
+                                    m.with_contacts ? "holds no particle frame with a contact frame of the same step"
+                                                    : "holds no particle frame"));
   if (p.nw == 0)
     throw InputError("window [" + std::to_string(rs.t_start) + ", " + std::to_string(rs.t_end) + "] holds no frame of '" +
                      m.path + "'");
@@ -126,7 +130,8 @@ Plan plan_frames(const TrajectoryReader& reader, const Resolved& rs, const Optio
   const double t_b = reader.frame_time(p.f0 + (p.nw - 1) * p.stride);
   p.rotating = std::abs(m.wall_omega) > 0;
   p.half_T = p.rotating ? std::numbers::pi / std::abs(m.wall_omega) : 0.0;
-  p.window_span = (t_b - p.t_a) + static_cast<double>(p.stride) * m.output_interval;
+  // Each frame used stands for the time to the next one used (the spacing of the CG's frames).
+  p.window_span = (t_b - p.t_a) + static_cast<double>(p.stride) * m.frame_interval;
   const double span = p.window_span * static_cast<double>(p.n) / static_cast<double>(p.nw);
   // A last partial half rotation counts if at least 99.9 % complete.
   p.n_halves = p.rotating ? std::max(1, static_cast<int>(std::floor(span / p.half_T + 1e-3))) : 1;
@@ -287,7 +292,8 @@ RunResult coarse_grain(const std::string& input, const Options& o, int threads, 
   r.needs = resolve_fields(r.options.fields);
   if (r.needs.contact && !m.contacts_written)
     throw InputError("contact stress needs contacts, but '" + m.path + "' has /contacts@written = 0");
-  r.resolved = resolve(r.options, m, reader.frame_time(0), reader.frame_time(m.frames - 1));
+  reader.select_frames(r.needs.contact);
+  r.resolved = resolve(r.options, m, m.cover_first, m.cover_last);
   r.options_toml = options_toml(r.options, r.resolved);
   const Resolved& rs = r.resolved;
   r.grid = Grid::make(rs.nx, rs.ny, rs.nz, rs.x_min, rs.x_max, rs.y_min, rs.y_max, rs.z_min, rs.z_max, r.options.xyz);

@@ -1,10 +1,12 @@
 // The coarse-graining run, top to bottom (one stage per function, a timer per stage):
-//   open and check the trajectory → resolve options → plan the frames (window, stride, time
+//   open and check the trajectory → choose its frames (2.x with contacts: the particle frames
+//   paired by step with contact frames) → resolve options → plan the frames (window, stride, time
 //   blocks, half rotations) → stream batches of frames: read, then scatter particles and contact
 //   branches onto the grid (frames of a batch in parallel, thread-private sums) → sum the time
 //   segments into the whole window, each block and each half rotation → derive fields → S.
 // Memory: a batch of frames plus one set of sums per time segment (blocks + half rotations)
-// and per thread; nothing grows with the number of frames.
+// and per thread; only the frame list (two indices and a time a frame) grows with the number of
+// frames.
 #pragma once
 
 #include "accumulate.hpp"

@@ -353,6 +353,9 @@ void Writer::write(const std::string& dataset, const double* data, const std::ve
 void Writer::write(const std::string& dataset, const std::int32_t* data, const std::vector<hsize_t>& dims) {
   write_raw(dataset, H5T_STD_I32LE, H5T_NATIVE_INT32, data, dims);
 }
+void Writer::write(const std::string& dataset, const std::int64_t* data, const std::vector<hsize_t>& dims) {
+  write_raw(dataset, H5T_STD_I64LE, H5T_NATIVE_INT64, data, dims);
+}
 void Writer::write(const std::string& dataset, const std::string& text) {
   TypeH t = string_type(text.size());
   std::vector<char> buf(std::max<std::size_t>(text.size(), 1), '\0');

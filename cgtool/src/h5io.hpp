@@ -125,6 +125,7 @@ class Writer {
   // Groups along the path are created as needed.
   void write(const std::string& dataset, const double* data, const std::vector<hsize_t>& dims);
   void write(const std::string& dataset, const std::int32_t* data, const std::vector<hsize_t>& dims);
+  void write(const std::string& dataset, const std::int64_t* data, const std::vector<hsize_t>& dims);
   void write(const std::string& dataset, const std::string& text);
   void write(const std::string& dataset, const std::vector<std::string>& texts);  // 1-D, fixed length
   void attr(const std::string& object, const std::string& name, const std::vector<double>& v);

@@ -235,6 +235,12 @@ Resolved resolve(const Options& o, const TrajectoryMeta& m, double first_time, d
   stored += ", ";
   stored += std::to_string(last_time);
   stored += "]";
+  // 2.x: every stream the run reads must cover the whole window (cgtool/README.md). 1.x keeps its
+  // rule: a window overlapping the frames, which then averages over the overlap.
+  const double eps = window_tolerance(r.t_start, r.t_end);
+  auto covered = [&](double t) { return t >= first_time - eps && t <= last_time + eps; };
+  if (m.version_major >= 2 && !(covered(r.t_start) && covered(r.t_end)))
+    throw InputError(window_refused(m, r.t_start, r.t_end, "is not covered"));
   if (!(r.t_end >= r.t_start))
     throw InputError("window.t_start = " + std::to_string(r.t_start) + ", window.t_end = " + std::to_string(r.t_end) +
                      ": allowed t_start <= t_end, within the stored window " + stored + " of '" + m.path + "'");

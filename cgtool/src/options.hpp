@@ -50,6 +50,7 @@ struct Needs {
 Needs resolve_fields(const std::vector<std::string>& requested);
 
 // The options after defaults from the trajectory, as TOML text (recorded in fields.h5 and JSON).
+// The default window is [first_time, last_time]: the times every stream the run reads covers.
 struct Resolved {
   double t_start = 0, t_end = 0;
   int nx = 0, ny = 1, nz = 0;

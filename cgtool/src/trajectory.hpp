@@ -1,21 +1,38 @@
-// Streaming reader of trajectory files (docs/trajectory-format.md, schema 1.x, any x >= 0).
+// Streaming reader of trajectory files (docs/trajectory-format.md, schema 1.x and 2.x, any minor
+// version).
 //
 // Design:
 // - `TrajectoryMeta` is everything constant in a file (species, particles, box, gravity, wall
-//   rotation); `open_trajectory` checks the schema version and what the file must carry, and
-//   counts the complete frames by the document's rules 1 and 2 (extents, then a chunk lookup
-//   and a one-element read of every chunk holding the frame, from the last frame down; frame 0
-//   too). Nothing here grows with the number of frames: the frame times are looked up by a
-//   binary search with one-element reads.
-// - `FrameBatch` holds a few consecutive frames (optionally strided), read with one hyperslab
-//   read per dataset, so the cost per HDF5 call is spread over the batch. Memory is the batch
-//   size times one frame.
-// - Orientation (format 1.1) is not needed and not read.
+//   rotation) and the complete frames of each stream; `TrajectoryReader` checks the schema
+//   version and what the file must carry, and counts the complete frames of each stream by the
+//   document's rules 1 and 2 (extents, then a chunk lookup and a one-element read of every
+//   chunk holding the frame, from the last frame down; frame 0 too).
+// - The CG's frames: `select_frames(contacts)` builds, once, the list of frames the run
+//   averages over. In 1.x every frame holds particles and contacts (one joint frame count). In
+//   2.x the particle and contact streams have frames of their own: without contacts the CG's
+//   frames are the particle frames; with contacts only the particle frames whose step (an exact
+//   integer) has a contact frame, paired with that contact frame. The list holds a frame index
+//   per stream and the time of each CG frame (a few 100k numbers at most); nothing else grows
+//   with the number of frames.
+// - The window: `cover_first` .. `cover_last` are the times every stream the CG's frames come from
+//   covers (2.x with contacts: the overlap of the two streams), the default window. In 2.x a window
+//   reaching beyond them, or holding no CG frame, is refused (resolve() in options.cpp,
+//   plan_frames() in coarse_grain.cpp) with `window_refused`'s message, which names each stream's
+//   complete frames; 1.x accepts any window overlapping its frames.
+// - `FrameBatch` holds a few CG frames (optionally strided). When their particle frames are
+//   evenly spaced (always in 1.x, and in 2.x when contacts come every k-th particle frame) the
+//   values are read with one strided hyperslab read per dataset, and the contact rows of
+//   consecutive contact frames with one contiguous read, so the cost per HDF5 call is spread
+//   over the batch; otherwise frame by frame. Memory is the batch size times one frame.
+// - Orientation (format 1.1) is not needed and not read; 2.x counts it in the particle stream's
+//   complete frames when present (rule 1 lists it).
 #pragma once
 
 #include "h5io.hpp"
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -24,6 +41,13 @@
 namespace tumbler::cg {
 
 using Vec3 = std::array<double, 3>;
+
+// The complete frames of one stream (1.x: the joint frames, the same for both streams).
+struct StreamSpan {
+  std::int64_t frames = 0;
+  double t_first = 0, t_last = 0;  // times of its first and last complete frame (when frames > 0)
+  double interval = 0;             // the stream's time between frames
+};
 
 struct TrajectoryMeta {
   std::string path;
@@ -40,7 +64,15 @@ struct TrajectoryMeta {
   Vec3 box_lo{}, box_edges{};
   std::array<bool, 3> periodic{};
   bool contacts_written = false;
-  std::int64_t frames = 0;  // complete frames
+  StreamSpan particles;
+  StreamSpan contacts;  // 2.x: counted by select_frames(true) only
+  // The CG's frames (select_frames): their number, the time between consecutive ones (the
+  // spacing of the frames actually used, for the window's span) and the times every stream
+  // they come from covers (the default window).
+  bool with_contacts = false;
+  std::int64_t frames = 0;
+  double frame_interval = 0;
+  double cover_first = 0, cover_last = 0;
 };
 
 // One or more frames: values are record-major (frame, particle, component).
@@ -54,6 +86,15 @@ struct FrameBatch {
   std::vector<double> point, force;  // [rows, 3]
 };
 
+// Times within this of a window's ends count as inside it (times are step · dt, rounded).
+inline double window_tolerance(double t_start, double t_end) {
+  return 1e-9 * std::max({1.0, std::abs(t_start), std::abs(t_end)});
+}
+
+// "trajectory 'x.h5': window [a, b] <why>: particle frames .. every .., contact frames .. every
+// ..; choose window.t_start/t_end within lo .. hi" for the streams the CG's frames come from.
+std::string window_refused(const TrajectoryMeta& m, double t_start, double t_end, const std::string& why);
+
 class TrajectoryReader {
  public:
   // Opens and validates (throws InputError naming the file and what is wrong).
@@ -63,20 +104,37 @@ class TrajectoryReader {
   TrajectoryReader& operator=(const TrajectoryReader&) = delete;
 
   const TrajectoryMeta& meta() const { return meta_; }
-  double frame_time(std::int64_t f) const;
-  // First frame with time >= t (frames if none).
+  // Chooses the CG's frames: with `contacts`, only those that have contacts (2.x: pairing by
+  // step). Throws InputError when there is none. Call before the functions below.
+  void select_frames(bool contacts);
+  // Time of CG frame k.
+  double frame_time(std::int64_t k) const { return time_[static_cast<std::size_t>(k)]; }
+  // First CG frame with time >= t (frames if none).
   std::int64_t first_frame_at_or_after(double t) const;
-  // Reads frames first, first + stride, ... (count of them); contacts only if `contacts`.
+  // Reads CG frames first, first + stride, ... (count of them); contacts only if `contacts`
+  // (which needs select_frames(true)).
   void read(std::int64_t first, std::int64_t count, std::int64_t stride, bool contacts, FrameBatch& out) const;
 
  private:
   struct Series;
   void read_meta();
-  std::int64_t complete_frames() const;
-  bool frame_readable(std::int64_t f) const;
+  void open_particle_series();
+  void open_contact_series();
+  std::int64_t joint_frames() const;
+  std::int64_t particle_frames() const;
+  std::int64_t contact_frames() const;
+  bool per_frame_readable(const std::vector<h5io::Reader::Series>& series, std::int64_t f) const;
+  bool rows_readable(std::int64_t f) const;
+  StreamSpan span_of(std::int64_t frames, const h5io::Reader::Series& time, const std::string& group) const;
+  void pair_by_step();
+  void read_values(std::int64_t first, std::int64_t count, std::int64_t stride, FrameBatch& b) const;
+  void read_contacts(std::int64_t first, std::int64_t count, std::int64_t stride, FrameBatch& b) const;
   TrajectoryMeta meta_;
   std::unique_ptr<h5io::Reader> file_;
   std::unique_ptr<Series> s_;
+  // Per CG frame: its particle frame, its contact frame (with contacts) and its time.
+  std::vector<std::int64_t> pframe_, cframe_;
+  std::vector<double> time_;
 };
 
 }  // namespace tumbler::cg

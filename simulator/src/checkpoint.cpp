@@ -27,6 +27,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstring>
 #include <filesystem>
 #include <stdexcept>
@@ -37,11 +38,15 @@ namespace tumbler {
 namespace {
 
 constexpr std::int32_t kCheckpointMajor = 1;
-constexpr std::int32_t kCheckpointMinor = 6;  // 1.1: orientations, pair warm starts; 1.2: insertion
+constexpr std::int32_t kCheckpointMinor = 7;  // 1.1: orientations, pair warm starts; 1.2: insertion
                                               // rounds; 1.3: pair gap bounds; 1.4: pair_f_prev the
                                               // whole force; 1.5: energy guard; 1.6: the drift
                                               // missed on the last step (shift, turn), bulk ids;
-                                              // a_prev, alpha_prev dropped (unused)
+                                              // a_prev, alpha_prev dropped (unused); 1.7: output
+                                              // slots, frames per stream, the trajectory's held
+                                              // frames (trajectory format 2)
+// A checkpoint before 1.7 belongs to a format-1 trajectory, which this build cannot append to.
+constexpr std::int32_t kOldestResumable = 7;
 constexpr const char* kKind = "tumbler-checkpoint";
 
 static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 arrays are written as [n, 3] doubles");
@@ -202,7 +207,8 @@ const Field kFields[] = {
     member<&State::stage_start_time>("stage_start_time"),
     member<&State::wall_angle>("wall_angle"),
     member<&State::wall_omega>("wall_omega"),
-    member<&State::frames_written>("frames_written"),
+    since(7, member<&State::output_slot>("output_slot")),
+    since(7, member<&State::frames_written>("frames_written")),
     member<&State::rng_state>("rng_state"),
     since(2, member<&State::pending_insert>("pending_insert")),
     since(2, member<&State::insert_rounds>("insert_rounds")),
@@ -223,7 +229,50 @@ void sync_path(const std::string& p, bool directory) {
     throw std::runtime_error("checkpoint: cannot sync '" + p + "': " + std::strerror(err));
 }
 
-void write_file(const std::string& file, const Model& model, const State& state) {
+// /trajectory_pending/<stream>: the trajectory writer's held frames, one dataset per column
+// (named by its path in the trajectory with '/' as '|'), f64 or i64, flattened; the counts as
+// attributes.
+void write_pending(h5::Group& root, const PendingFrames& p) {
+  h5::Group g = root.create_group("trajectory_pending");
+  for (int k = 0; k < kStreamCount; ++k) {
+    const PendingFrames::Part& part = p.streams[static_cast<std::size_t>(k)];
+    h5::Group s = g.create_group(kStreamNames[k]);
+    s.set_attr("frames_on_disk", part.frames_on_disk);
+    s.set_attr("data_on_disk", part.data_on_disk);
+    s.set_attr("held", part.held);
+    for (const PendingFrames::Column& c : part.columns) {
+      std::string name = c.name;
+      std::replace(name.begin(), name.end(), '/', '|');
+      if (c.integer) s.write(name, c.ints);
+      else s.write(name, c.real);
+      s.dataset(name).set_attr("integer", std::int32_t{c.integer ? 1 : 0});
+    }
+  }
+}
+
+PendingFrames read_pending(const h5::Group& root) {
+  PendingFrames p;
+  const h5::Group g = root.group("trajectory_pending");
+  for (int k = 0; k < kStreamCount; ++k) {
+    PendingFrames::Part& part = p.streams[static_cast<std::size_t>(k)];
+    const h5::Group s = g.group(kStreamNames[k]);
+    part.frames_on_disk = s.attr<std::int64_t>("frames_on_disk");
+    part.data_on_disk = s.attr<std::int64_t>("data_on_disk");
+    part.held = s.attr<std::int64_t>("held");
+    for (const std::string& name : s.children()) {
+      PendingFrames::Column c;
+      c.name = name;
+      std::replace(c.name.begin(), c.name.end(), '|', '/');
+      c.integer = s.dataset(name).attr<std::int32_t>("integer") != 0;
+      if (c.integer) c.ints = s.read<std::int64_t>(name);
+      else c.real = s.read<double>(name);
+      part.columns.push_back(std::move(c));
+    }
+  }
+  return p;
+}
+
+void write_file(const std::string& file, const Model& model, const State& state, const PendingFrames* pending) {
   h5::File f = h5::File::create(file);
   {
     h5::Group root = f.root();
@@ -235,16 +284,17 @@ void write_file(const std::string& file, const Model& model, const State& state)
     m.write("scene_path", model.scene_path);
     h5::Group s = root.create_group("state");
     for (const Field& field : kFields) field.write(s, field.name, state);
+    if (pending) write_pending(root, *pending);
   }
   f.close();
 }
 
 }  // namespace
 
-void write_checkpoint(const std::string& path, const Model& model, const State& state) {
+void write_checkpoint(const std::string& path, const Model& model, const State& state, const PendingFrames* pending) {
   const std::string tmp = path + ".tmp";
   try {
-    write_file(tmp, model, state);
+    write_file(tmp, model, state, pending);
     sync_path(tmp, false);
     std::filesystem::rename(tmp, path);
     std::filesystem::path dir = std::filesystem::path(path).parent_path();
@@ -263,6 +313,10 @@ Checkpoint read_checkpoint(const std::string& path) {
   if (!root.has_attr("format_version") || !root.has_attr("kind") || root.attr_string("kind") != kKind)
     throw std::runtime_error("'" + path + "' is not a tumbler checkpoint");
   std::vector<std::int32_t> v = root.attr_vector<std::int32_t>("format_version");
+  if (v.size() == 2 && v[0] == kCheckpointMajor && v[1] >= 0 && v[1] < kOldestResumable)
+    throw std::runtime_error("checkpoint '" + path + "' has format version 1." + std::to_string(v[1]) +
+                             ", written with a trajectory of format 1.x, which this build cannot continue; "
+                             "start the run again (without --resume), or resume it with the tumbler that wrote it");
   if (v.size() != 2 || v[0] != kCheckpointMajor || v[1] > kCheckpointMinor || v[1] < 0) {
     std::string got;
     for (std::size_t k = 0; k < v.size(); ++k) {
@@ -286,6 +340,10 @@ Checkpoint read_checkpoint(const std::string& path) {
   if (c.state.q.size() != n) c.state.q.assign(n, Eigen::Quaterniond::Identity());
   for (auto* arr : {&c.state.shift, &c.state.turn})
     if (arr->size() != n) arr->assign(n, Vec3::Zero());
+  if (c.state.frames_written.size() != static_cast<std::size_t>(kStreamCount))
+    bad(s, "frames_written", "expected " + std::to_string(kStreamCount) + " entries, one per stream");
+  c.has_pending = root.exists("trajectory_pending");
+  if (c.has_pending) c.pending = read_pending(root);
   return c;
 }
 

@@ -279,13 +279,29 @@ void Series::append_from(const Series& src, hsize_t first, hsize_t count) {
   if (mt.get() < 0) src.fail("", "get the element type of dataset");
   std::size_t record_bytes = H5Tget_size(mt.get());
   for (std::size_t k = 1; k < d.size(); ++k) record_bytes *= d[k];
-  const hsize_t block = std::max<hsize_t>(1, (8u << 20) / std::max<std::size_t>(record_bytes, 1));
+  // Blocks of whole chunks of this series, so that a compressed one has each chunk written once.
+  const hsize_t per_block = std::max<hsize_t>(1, (8u << 20) / std::max<std::size_t>(record_bytes, 1));
+  const hsize_t block = std::max<hsize_t>(1, per_block / chunk_records_) * chunk_records_;
   std::vector<unsigned char> buf(std::min(block, std::max<hsize_t>(count, 1)) * record_bytes);
   for (hsize_t at = first; at < first + count; at += block) {
     const hsize_t n = std::min(block, first + count - at);
     src.read_rows_raw(at, n, mt.get(), buf.data());
     append_raw(buf.data(), n, mt.get());
   }
+}
+
+void Series::append_encoded_chunk(const std::vector<unsigned char>& encoded, hsize_t count) {
+  if (count == 0) return;
+  if (size_ % chunk_records_ != 0 || count > chunk_records_)
+    fail("", "append an encoded chunk of " + std::to_string(count) + " records at record " + std::to_string(size_) +
+             " (not a chunk boundary, or more than a chunk) to dataset");
+  std::vector<hsize_t> d = dims(), offset(rank_, 0);
+  offset[0] = size_;
+  d[0] = size_ + count;
+  if (H5Dset_extent(id_, d.data()) < 0) fail("", "extend dataset");
+  if (H5Dwrite_chunk(id_, dxpl_.get(), 0, offset.data(), encoded.size(), encoded.data()) < 0)
+    fail("", "write an encoded chunk at record " + std::to_string(size_) + " of dataset");
+  size_ += count;
 }
 
 void Series::resize(hsize_t n) {
@@ -427,6 +443,17 @@ Plist write_through_access() {
 }
 }  // namespace
 
+std::vector<std::string> Group::children() const {
+  std::vector<std::string> names;
+  auto collect = [](hid_t, const char* name, const H5L_info_t*, void* out) -> herr_t {
+    static_cast<std::vector<std::string>*>(out)->push_back(name);
+    return 0;
+  };
+  hsize_t at = 0;
+  if (H5Literate(id_, H5_INDEX_NAME, H5_ITER_INC, &at, collect, &names) < 0) fail("", "list the members of group");
+  return names;
+}
+
 Series Group::create_series(const std::string& name, const SeriesSpec& spec) {
   const int rank = 1 + static_cast<int>(spec.record.size());
   std::vector<hsize_t> dims{0}, maxdims{H5S_UNLIMITED}, chunk{std::max<hsize_t>(spec.chunk_records, 1)};
@@ -441,7 +468,15 @@ Series Group::create_series(const std::string& name, const SeriesSpec& spec) {
   // values over the whole chunk (records past a series' size are never read).
   bool ok = H5Pset_obj_track_times(dcpl.get(), 0) >= 0 && H5Pset_chunk(dcpl.get(), rank, chunk.data()) >= 0 &&
             H5Pset_fill_time(dcpl.get(), H5D_FILL_TIME_NEVER) >= 0;
-  if (ok && spec.compress) ok = H5Pset_shuffle(dcpl.get()) >= 0 && H5Pset_deflate(dcpl.get(), 1) >= 0;
+  using Filter = SeriesSpec::Filter;
+  switch (spec.filter) {
+    case Filter::None: break;
+    case Filter::Deflate: ok = ok && H5Pset_shuffle(dcpl.get()) >= 0 && H5Pset_deflate(dcpl.get(), 1) >= 0; break;
+    case Filter::ScaleOffsetInt:
+      ok = ok && H5Pset_scaleoffset(dcpl.get(), H5Z_SO_INT, H5Z_SO_INT_MINBITS_DEFAULT) >= 0;
+      break;
+    case Filter::FixedDecimals: ok = ok && H5Pset_scaleoffset(dcpl.get(), H5Z_SO_FLOAT_DSCALE, spec.decimals) >= 0; break;
+  }
   if (!ok) fail(name, "set up chunking and compression for dataset");
   Plist dapl = write_through_access();
   hid_t d = H5Dcreate2(id_, name.c_str(), spec.file_type, space.get(), H5P_DEFAULT, dcpl.get(), dapl.get());

@@ -196,7 +196,15 @@ struct SeriesSpec {
   hid_t file_type = H5I_INVALID_HID;  // e.g. TypeOf<double>::file()
   std::vector<hsize_t> record;        // shape of one record; empty: scalar records
   hsize_t chunk_records = 1;          // records per chunk
-  bool compress = false;              // shuffle + deflate(1); only if every chunk is written once
+  // A filter other than None compresses chunks: only for series whose chunks are each written
+  // once, whole (see the top of this file).
+  enum class Filter {
+    None,
+    Deflate,         // shuffle + deflate(1), lossless
+    ScaleOffsetInt,  // HDF5's scale-offset for integers, the fewest bits per chunk: lossless
+    FixedDecimals,   // HDF5's scale-offset for floats (D-scale): values rounded to `decimals` places
+  } filter = Filter::None;
+  int decimals = 0;  // for FixedDecimals
 };
 
 // A dataset extendable along its first dimension that knows how many records it holds.
@@ -213,9 +221,14 @@ class Series : public Dataset {
   void append(T value) {
     append_raw(&value, 1, TypeOf<T>::mem());
   }
-  // Append records [first, first + count) of `src` (same record shape), in blocks, in the
-  // file's own element type (no conversion).
+  // Append records [first, first + count) of `src` (same record shape), in blocks of whole
+  // chunks of this series (each chunk written once when this series' size is a multiple of its
+  // chunk), in the file's own element type (no conversion).
   void append_from(const Series& src, hsize_t first, hsize_t count);
+  // Extend by `count` records (at most a chunk, from a chunk boundary) and store `encoded` as
+  // their chunk, already in the encoding of the dataset's filters (H5Dwrite_chunk): the chunk is
+  // written once, whole, like any chunk of a compressed Series.
+  void append_encoded_chunk(const std::vector<unsigned char>& encoded, hsize_t count);
   // Grow (new records are undefined until written) or shrink (records beyond n are discarded).
   void resize(hsize_t n);
   // Whether every chunk holding records [first, first + count) is found by the chunk lookup a
@@ -241,6 +254,8 @@ class Group : public Object {
   Group group(const std::string& name) const;
   // Whether a link `name` (a child, or a relative path whose parents exist) exists.
   bool exists(const std::string& name) const;
+  // The names of the group's members, in name order.
+  std::vector<std::string> children() const;
 
   // Fixed-size datasets, written whole. Empty dims: a scalar. Zero-sized dims are fine.
   template <Element T>

@@ -48,7 +48,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "tumbler-sim: the run in %s is already complete\n", out_dir.c_str());
         return kExitOk;
       }
-      return run(scene.model, std::move(c.state), opts);
+      return run(scene.model, std::move(c.state), opts, c.has_pending ? &c.pending : nullptr);
     }
     Overrides ov;
     for (const std::string& s : sets) {

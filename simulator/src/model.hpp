@@ -91,13 +91,45 @@ struct Schedule {
   double run_time = 0.0;          // length of the run stage
 };
 
+// The trajectory's streams (docs/trajectory-format.md "Streams"): each has its own frames.
+enum class Stream { Particles, Contacts, Tracks };
+inline constexpr int kStreamCount = 3;
+inline constexpr const char* kStreamNames[kStreamCount] = {"particles", "contacts", "tracks"};
+
+// How the floating-point values of the trajectory are stored: as computed (float64), rounded to
+// float32, or rounded to `OutputSpec::decimals` decimal places by HDF5's scale-offset filter.
+enum class Precision { Double, Single, Fixed };
+
 // Output of trajectory frames during the run stage, times relative to the start of the run stage.
+// Every stream writes on the slots k * interval (k = 0, 1, ...; a slot falls on the step nearest
+// its time): the particle stream on every slot in [start, end], the contact stream on every
+// contacts_every-th slot in [contacts_start, end], the track stream on every tracks_every-th slot
+// in [tracks_start, end]. So a contact frame always has the particle frame of the same step.
 struct OutputSpec {
-  double interval = 0.01;       // time between frames
-  double start = 0.0;           // first frame at run-stage time >= start
-  double end = 0.0;             // no frames after run-stage time end
-  bool contacts = true;         // write contacts of each frame
-  bool single_precision = false;  // float32 for per-frame values
+  double interval = 0.01;           // time between particle frames (the slot spacing)
+  double start = 0.0;               // particle frames from run-stage time start ...
+  double end = 0.0;                 // ... to end (every stream's window ends here)
+  bool contacts = true;             // the contact stream
+  std::int64_t contacts_every = 1;
+  double contacts_start = 0.0;
+  std::int64_t tracks_every = 0;    // 0: no track stream
+  double tracks_start = 0.0;
+  Precision precision = Precision::Double;
+  int decimals = 0;                 // with Precision::Fixed
+
+  struct Schedule {
+    bool on = false;
+    std::int64_t every = 1;
+    double start = 0.0;
+  };
+  Schedule schedule(Stream s) const {
+    switch (s) {
+      case Stream::Particles: return {true, 1, start};
+      case Stream::Contacts: return {contacts, contacts_every, contacts_start};
+      case Stream::Tracks: return {tracks_every > 0, tracks_every > 0 ? tracks_every : 1, tracks_start};
+    }
+    return {};
+  }
   double checkpoint_interval_wall = 600.0;  // seconds of wall time between checkpoints
   double progress_interval_wall = 5.0;      // seconds of wall time between progress lines
 };

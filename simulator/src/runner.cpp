@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <omp.h>
 
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -49,7 +50,7 @@ void print_progress(const Simulation& sim, double steps_per_s) {
   if (rot_total > 0) std::fprintf(stderr, " rotations=%.3f/%.3f", rot, rot_total);
   else std::fprintf(stderr, " run=%.2f/%.2f", sim.run_time(), m.schedule.run_time);
   std::fprintf(stderr, " steps/s=%.0f contacts=%ld frames=%lld ETA%s %s\n", steps_per_s,
-               sim.counters().contacts_last, static_cast<long long>(s.frames_written),
+               sim.counters().contacts_last, static_cast<long long>(s.frames_written[0]),
                s.stage == Stage::Settle ? " (run stage, after settling)" : "",
                format_duration(eta).c_str());
 }
@@ -95,7 +96,9 @@ nlohmann::json summary_json(const Simulation& sim, double wall, int threads, boo
   j["stage"] = stage_name(s.stage);
   j["n_bulk"] = s.n_bulk;
   j["n_fixed"] = s.n() - s.n_bulk;
-  j["frames_written"] = s.frames_written;
+  nlohmann::json frames;
+  for (int k = 0; k < kStreamCount; ++k) frames[kStreamNames[k]] = s.frames_written[static_cast<std::size_t>(k)];
+  j["frames_written"] = frames;
   j["neighbour_list_builds"] = c.list_builds;
   j["contacts_mean"] = c.steps > 0 ? c.contacts_sum / static_cast<double>(c.steps) : 0.0;
   j["contacts_last"] = c.contacts_last;
@@ -128,7 +131,7 @@ nlohmann::json summary_json(const Simulation& sim, double wall, int threads, boo
 
 }  // namespace
 
-int run(const Model& model, State state, const RunOptions& opts) {
+int run(const Model& model, State state, const RunOptions& opts, const PendingFrames* pending) {
   namespace fs = std::filesystem;
   fs::create_directories(opts.out_dir);
   if (opts.threads > 0) omp_set_num_threads(opts.threads);
@@ -153,18 +156,21 @@ int run(const Model& model, State state, const RunOptions& opts) {
   auto open_trajectory = [&] {
     if (traj || !opts.write_trajectory) return;
     ScopedTimer t(sim.times(), Timer::Output);
-    traj = opts.resume && fs::exists(traj_path)
-               ? TrajectoryWriter::reopen(traj_path, sim.model(), sim.state().frames_written)
-               : TrajectoryWriter::create(traj_path, sim.model(), sim.state());
+    // A checkpoint without held frames was written before the trajectory was opened.
+    traj = opts.resume && pending ? TrajectoryWriter::reopen(traj_path, sim.model(), *pending)
+                                  : TrajectoryWriter::create(traj_path, sim.model(), sim.state());
   };
   auto checkpoint = [&] {
     ScopedTimer t(sim.times(), Timer::Output);
-    if (traj) traj->flush();
-    write_checkpoint(ckpt_path, sim.model(), sim.state());
+    const PendingFrames held = traj ? traj->pending() : PendingFrames{};
+    write_checkpoint(ckpt_path, sim.model(), sim.state(), traj ? &held : nullptr);
   };
 
   // Keep the last good checkpoint; save the broken state beside it for inspection.
   auto stop_on_failure = [&] {
+    // The frames held were written before the failing step: they go to the file (a resume from
+    // the last good checkpoint cuts them off again).
+    if (traj) traj->finish();
     const std::string failed = (fs::path(opts.out_dir) / "failed.h5").string();
     write_checkpoint(failed, sim.model(), sim.state());
     const std::string last_good = fs::exists(ckpt_path) ? "The last good checkpoint is " + ckpt_path
@@ -190,8 +196,12 @@ int run(const Model& model, State state, const RunOptions& opts) {
       open_trajectory();
       if (traj) {
         ScopedTimer t(sim.times(), Timer::Output);
-        traj->write_frame(sim.model(), sim.state(),
-                          model.output.contacts ? sim.contacts() : std::vector<ContactRecord>{});
+        const std::array<bool, kStreamCount> due = sim.streams_due();
+        for (int k = 0; k < kStreamCount; ++k) {
+          if (!due[static_cast<std::size_t>(k)]) continue;
+          const auto s = static_cast<Stream>(k);
+          traj->write_frame(s, sim.state(), s == Stream::Contacts ? sim.contacts() : std::vector<ContactRecord>{});
+        }
       }
       sim.mark_frame_written();
       continue;  // several frames may be due at once only if interval < dt; each is written
@@ -229,7 +239,13 @@ int run(const Model& model, State state, const RunOptions& opts) {
       steps_at_progress = sim.counters().steps;
     }
   }
-  if (code == kExitOk) checkpoint();
+  if (code == kExitOk) {
+    if (traj) {
+      ScopedTimer t(sim.times(), Timer::Output);
+      traj->finish();
+    }
+    checkpoint();
+  }
   traj.reset();
   const double wall = seconds_since(t0);
 

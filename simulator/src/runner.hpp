@@ -5,6 +5,7 @@
 
 #include "model.hpp"
 #include "state.hpp"
+#include "trajectory.hpp"
 
 #include <cstdint>
 #include <string>
@@ -26,7 +27,8 @@ inline constexpr int kExitBadInput = 2;
 inline constexpr int kExitInterrupted = 3;   // checkpoint written; continue with --resume
 inline constexpr int kExitFailure = 4;
 
-// Runs from `state` (a fresh scene, or a checkpoint's state when opts.resume). Returns an exit code.
-int run(const Model& model, State state, const RunOptions& opts);
+// Runs from `state` (a fresh scene, or a checkpoint's state when opts.resume, with the
+// trajectory writer's held frames when the checkpoint has them). Returns an exit code.
+int run(const Model& model, State state, const RunOptions& opts, const PendingFrames* pending = nullptr);
 
 }  // namespace tumbler

@@ -60,12 +60,13 @@ const std::vector<SectionSchema>& schema() {
       {"time", Form::Table, Scope::Both, {"dt", "skin", "rebuild", "max_overlap"}},
       {"gravity", Form::Table, Scope::Both, {"g"}},
       {"output", Form::Table, Scope::Both,
-       {"interval", "contacts", "precision", "checkpoint_interval", "progress_interval"}},
+       {"interval", "contacts", "contacts_interval", "tracks_interval", "precision", "decimals",
+        "checkpoint_interval", "progress_interval"}},
       {"drum", Form::Table, Scope::Drum,
        {"radius", "depth", "wall_diameter", "froude", "aspect_ratio", "n_spheres", "n_spheroids",
-        "rotations", "output_rotations", "particle_density"}},
+        "rotations", "output_rotations", "contacts_rotations", "tracks_rotations", "particle_density"}},
       {"fill", Form::Table, Scope::Drum, {"settle_min_time", "settle_max_time", "settle_ke"}},
-      {"box", Form::Table, Scope::Box, {"lo", "hi", "periodic", "end_time", "output_start"}},
+      {"box", Form::Table, Scope::Box, {"lo", "hi", "periodic", "end_time", "output_start", "contacts_start", "tracks_start"}},
       {"species", Form::Array, Scope::Box, {"name", "shape", "radius", "aspect_ratio", "density", "fixed"}},
       {"particles", Form::Array, Scope::Box,
        {"species", "position", "velocity", "angular_velocity", "orientation"}},
@@ -304,9 +305,10 @@ struct Common {
   double dt = 1e-3, skin = 0.1, max_overlap = 0.3;
   std::string rebuild = "half_skin";
   Vec3 g = Vec3(0.0, 0.0, -1.0);
-  double interval = 0.01;
+  double interval = 0.01, contacts_interval = 0.01, tracks_interval = 0.0;
   bool contacts = true;
   std::string precision = "double";
+  std::int64_t decimals = 0;
   double checkpoint = 600.0, progress = 5.0;
 };
 
@@ -326,6 +328,17 @@ void read_contact(const Reader& r, std::optional<double> ref_default, Common& c)
   c.solver.max_iterations = static_cast<int>(r.integer("solver_max_iterations", 40, 1, 1000));
 }
 
+// Every stream writes on the particle stream's slots (OutputSpec), so its interval must be a whole
+// multiple of output.interval.
+void check_multiple(const Reader& out, std::string_view key, double v, double interval) {
+  const double r = v / interval;
+  if (std::abs(r - std::round(r)) > 1e-9 * r)
+    out.invalid(key, fmt(v), "is not a whole multiple of output.interval = " + fmt(interval),
+                "k * interval for k = 1, 2, 3, ... (a frame of this stream on every k-th particle frame)");
+}
+
+std::int64_t multiple(double v, double interval) { return std::llround(v / interval); }
+
 void read_time_output(const Reader& time, const Reader& out, Common& c) {
   const double dt_max = c.tc / 5;
   c.dt = time.real("dt", c.tc / 50,
@@ -333,9 +346,16 @@ void read_time_output(const Reader& time, const Reader& out, Common& c) {
   c.skin = time.real("skin", 0.1, positive());
   c.rebuild = time.text("rebuild", "half_skin", {"half_skin", "two_largest"});
   c.max_overlap = time.real("max_overlap", 0.3, Range{0.0, 1.0, true, false, {}, {}});
-  c.interval = out.real("interval", 0.01, Range{c.dt, kInf, false, false, "dt = " + fmt(c.dt), {}});
+  c.interval = out.real("interval", kDefaultInterval, Range{c.dt, kInf, false, false, "dt = " + fmt(c.dt), {}});
   c.contacts = out.boolean("contacts", true);
-  c.precision = out.text("precision", "double", {"double", "single"});
+  c.contacts_interval = out.real("contacts_interval", c.interval,
+                                 Range{c.interval, kInf, false, false, "interval = " + fmt(c.interval), {}});
+  check_multiple(out, "contacts_interval", c.contacts_interval, c.interval);
+  // Tracks by default in a drum (positions every other particle frame), none in a box.
+  c.tracks_interval = out.real("tracks_interval", c.kind == "drum" ? 2.0 * c.interval : 0.0, non_negative());
+  if (c.tracks_interval > 0.0) check_multiple(out, "tracks_interval", c.tracks_interval, c.interval);
+  c.precision = out.text("precision", kDefaultPrecision, {"double", "single", "fixed"});
+  c.decimals = out.integer("decimals", kDefaultDecimals, 0, 9);
   c.checkpoint = out.real("checkpoint_interval", 600.0, positive());
   c.progress = out.real("progress_interval", 5.0, positive());
 }
@@ -380,7 +400,10 @@ void write_common(const Common& c, Writer& w) {
   w.section("output");
   w.key("interval", c.interval);
   w.key("contacts", c.contacts);
+  w.key("contacts_interval", c.contacts_interval);
+  w.key("tracks_interval", c.tracks_interval);
   w.key("precision", c.precision);
+  w.key("decimals", c.decimals);
   w.key("checkpoint_interval", c.checkpoint);
   w.key("progress_interval", c.progress);
 }
@@ -409,7 +432,7 @@ struct InsertIn {
 struct BoxParams {
   Vec3 lo, hi;
   std::array<bool, 3> periodic{};
-  double end_time = 0.0, output_start = 0.0;
+  double end_time = 0.0, output_start = 0.0, contacts_start = 0.0, tracks_start = 0.0;
   std::vector<SpeciesIn> species;
   std::vector<ParticleIn> particles;
   std::vector<InsertIn> inserts;
@@ -447,6 +470,11 @@ void read_box_section(const Reader& r, BoxParams& b) {
   b.periodic = r.bool3("periodic", std::array<bool, 3>{false, false, false});
   b.end_time = r.real("end_time", std::nullopt, positive());
   b.output_start = r.real("output_start", 0.0,
+                          Range{0.0, b.end_time, false, false, {}, "end_time = " + fmt(b.end_time)});
+  b.contacts_start = r.real("contacts_start", b.output_start,
+                            Range{b.output_start, b.end_time, false, false, "output_start = " + fmt(b.output_start),
+                                  "end_time = " + fmt(b.end_time)});
+  b.tracks_start = r.real("tracks_start", b.output_start,
                           Range{0.0, b.end_time, false, false, {}, "end_time = " + fmt(b.end_time)});
 }
 
@@ -635,6 +663,8 @@ void build_box(const Ctx& ctx, const BoxParams& b, Model& m, State& initial) {
   s.settle_min_time = s.settle_max_time = s.settle_ke = 0.0;  // no settle stage
   s.run_time = b.end_time;
   m.output.start = b.output_start;
+  m.output.contacts_start = b.contacts_start;
+  m.output.tracks_start = b.tracks_start;
   m.output.end = b.end_time;
   check_overlaps(ctx, b, m.species, m.domain);
 
@@ -662,6 +692,8 @@ void write_box(const BoxParams& b, Writer& w) {
   w.key("periodic", b.periodic);
   w.key("end_time", b.end_time);
   w.key("output_start", b.output_start);
+  w.key("contacts_start", b.contacts_start);
+  w.key("tracks_start", b.tracks_start);
   for (const auto& s : b.species) {
     w.array_entry("species");
     w.key("name", s.name);
@@ -755,7 +787,12 @@ Scene parse_scene(const std::string& toml_text, const std::string& origin, const
   m.laws = make_laws(c, m.species);
   m.output.interval = c.interval;
   m.output.contacts = c.contacts;
-  m.output.single_precision = c.precision == "single";
+  m.output.contacts_every = multiple(c.contacts_interval, c.interval);
+  m.output.tracks_every = c.tracks_interval > 0.0 ? multiple(c.tracks_interval, c.interval) : 0;
+  m.output.precision = c.precision == "single" ? Precision::Single
+                       : c.precision == "fixed" ? Precision::Fixed
+                                                : Precision::Double;
+  m.output.decimals = static_cast<int>(c.decimals);
   m.output.checkpoint_interval_wall = c.checkpoint;
   m.output.progress_interval_wall = c.progress;
   m.seed = static_cast<std::uint64_t>(c.seed);

@@ -26,6 +26,10 @@ namespace tumbler::scene_detail {
 inline constexpr double kInf = std::numeric_limits<double>::infinity();
 inline constexpr double kPi = 3.14159265358979323846;
 inline constexpr double kDefaultDensity = 6.0 / kPi;  // a d = 1 sphere has mass 1
+// Output defaults (docs/benchmarks.md, "storage", measures them).
+inline constexpr double kDefaultInterval = 0.03;
+inline constexpr const char* kDefaultPrecision = "fixed";
+inline constexpr std::int64_t kDefaultDecimals = 2;
 
 // Shortest text that reads back as the same double, always with a '.' or an exponent so TOML
 // keeps it a float ("1.0", "0.1", "1e-05").
@@ -119,7 +123,8 @@ std::string toml_quote(std::string_view s);  // a TOML basic string with escapes
 struct DrumParams {
   double radius = 15.0, depth = 6.0, wall_diameter = 0.5, froude = 0.01, aspect_ratio = 1.0;
   std::int64_t n_spheres = 1000, n_spheroids = 1000;
-  double rotations = 10.0, output_rotations = 1.5, particle_density = kDefaultDensity;
+  double rotations = 10.0, output_rotations = 1.5, contacts_rotations = 1.5, tracks_rotations = 5.0;
+  double particle_density = kDefaultDensity;
   double settle_min_time = 10.0, settle_max_time = 300.0, settle_ke = 1e-4;
 };
 

@@ -91,6 +91,10 @@ DrumParams read_drum(const Reader& drum, const Reader& fill) {
   p.n_spheroids = drum.integer("n_spheroids", 1000, 0, kMaxCount);
   p.rotations = drum.real("rotations", 10.0, non_negative());
   p.output_rotations = drum.real("output_rotations", 1.5, positive());
+  p.contacts_rotations = drum.real("contacts_rotations", p.output_rotations,
+                                   Range{0.0, p.output_rotations, true, false, {},
+                                         "output_rotations = " + fmt(p.output_rotations)});
+  p.tracks_rotations = drum.real("tracks_rotations", 5.0, positive());
   p.particle_density = drum.real("particle_density", kDefaultDensity, positive());
   check_drum_geometry(drum, p);
 
@@ -126,7 +130,11 @@ void build_drum(const DrumParams& p, Model& m, State& initial) {
   s.settle_max_time = p.settle_max_time;
   s.settle_ke = p.settle_ke;
   s.run_time = (p.rotations + p.output_rotations) * turn;
+  // Every stream's window is the last turns of the run.
   m.output.start = p.rotations * turn;
+  m.output.contacts_start = (p.rotations + p.output_rotations - p.contacts_rotations) * turn;
+  // (tracks over the whole run stage when tracks_rotations is longer)
+  m.output.tracks_start = std::max(0.0, p.rotations + p.output_rotations - p.tracks_rotations) * turn;
   m.output.end = s.run_time;
 
   const int rows = wall_rows(p), cols = wall_cols(p);
@@ -155,6 +163,8 @@ void write_drum(const DrumParams& p, Writer& w) {
   w.key("n_spheroids", p.n_spheroids);
   w.key("rotations", p.rotations);
   w.key("output_rotations", p.output_rotations);
+  w.key("contacts_rotations", p.contacts_rotations);
+  w.key("tracks_rotations", p.tracks_rotations);
   w.key("particle_density", p.particle_density);
   w.section("fill");
   w.key("settle_min_time", p.settle_min_time);
@@ -195,9 +205,12 @@ rebuild = "half_skin"        # list rebuilt when a particle moved skin/2 ("two_l
 g = [0.0, 0.0, -1.0]
 
 [output]
-interval = 0.01              # time between frames
+interval = 0.03              # time between particle frames
 contacts = true
-precision = "double"
+# contacts_interval = 0.03   # time between contact frames (a multiple of interval); default: = interval
+# tracks_interval = 0.06     # time between track frames (positions only; 0: none); default: 2 * interval
+precision = "fixed"          # "double", "single" or "fixed" (values rounded to `decimals` places)
+decimals = 2
 checkpoint_interval = 600.0  # wall-clock seconds
 progress_interval = 5.0      # wall-clock seconds
 
@@ -209,8 +222,10 @@ froude = 0.01                # omega^2 R / g
 aspect_ratio = 1.0           # spheroid a/b (symmetry axis / cross axis), 0.1 to 4; 1 = spheres
 n_spheres = 1000
 n_spheroids = 1000
-rotations = 10.0             # turns before output starts
-output_rotations = 1.5       # turns with output
+rotations = 10.0             # turns before particle output starts
+output_rotations = 1.5       # turns with particle frames (the last ones)
+# contacts_rotations = 1.5   # turns with contact frames; default: = output_rotations
+tracks_rotations = 5.0       # turns with track frames (at most the whole run stage)
 particle_density = 1.909859317102744   # 6/pi: a sphere of diameter 1 has mass 1
 
 [fill]

@@ -7,6 +7,7 @@
 
 #include <malloc.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -301,16 +302,48 @@ std::int64_t Simulation::steps_left_in_run() const {
   return total - done;
 }
 
+namespace {
+// The slot to consider next: the first slot of the earliest stream window, or the one after the
+// last slot done.
+std::int64_t next_slot(const Model& m, const State& s) {
+  const OutputSpec& o = m.output;
+  double first = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < kStreamCount; ++k) {
+    const OutputSpec::Schedule sc = o.schedule(static_cast<Stream>(k));
+    if (sc.on) first = std::min(first, sc.start);
+  }
+  const auto k_min = static_cast<std::int64_t>(std::ceil((first - 0.5 * m.dt) / o.interval));
+  return std::max(s.output_slot, k_min);
+}
+}  // namespace
+
 bool Simulation::frame_due() const {
   if (state_.stage != Stage::Run && state_.stage != Stage::Done) return false;
   const OutputSpec& o = model_.output;
   const std::int64_t run_step = state_.step - std::llround(state_.stage_start_time / model_.dt);
-  const double t_frame = o.start + static_cast<double>(state_.frames_written) * o.interval;
-  if (t_frame > o.end + 0.5 * model_.dt) return false;
-  return run_step >= std::llround(t_frame / model_.dt);
+  const double t_slot = static_cast<double>(next_slot(model_, state_)) * o.interval;
+  if (t_slot > o.end + 0.5 * model_.dt) return false;
+  return run_step >= std::llround(t_slot / model_.dt);
 }
 
-void Simulation::mark_frame_written() { ++state_.frames_written; }
+std::array<bool, kStreamCount> Simulation::streams_due() const {
+  std::array<bool, kStreamCount> due{};
+  if (!frame_due()) return due;
+  const std::int64_t k = next_slot(model_, state_);
+  const double t_slot = static_cast<double>(k) * model_.output.interval;
+  for (int s = 0; s < kStreamCount; ++s) {
+    const OutputSpec::Schedule sc = model_.output.schedule(static_cast<Stream>(s));
+    due[s] = sc.on && k % sc.every == 0 && t_slot >= sc.start - 0.5 * model_.dt;
+  }
+  return due;
+}
+
+void Simulation::mark_frame_written() {
+  const std::array<bool, kStreamCount> due = streams_due();
+  for (int s = 0; s < kStreamCount; ++s)
+    if (due[s]) ++state_.frames_written[static_cast<std::size_t>(s)];
+  state_.output_slot = next_slot(model_, state_) + 1;
+}
 
 std::vector<ContactRecord> Simulation::contacts() const {
   std::vector<ContactRecord> out;

@@ -102,8 +102,10 @@ class Simulation {
   std::int64_t steps_left_in_run() const;
   // Run-stage time (0 before the run stage).
   double run_time() const;
-  // Whether the step just taken is an output step, and the contacts of the current state.
+  // Whether the step just taken is an output slot (OutputSpec), and which streams write a frame
+  // on it; the contacts of the current state.
   bool frame_due() const;
+  std::array<bool, kStreamCount> streams_due() const;
   // Empty while the run is sound; otherwise what went wrong (an overlap beyond
   // model.max_overlap in the run stage, 1 while filling, a non-finite kinetic energy, or the
   // mechanical energy rising beyond the wall's work: check_energy), found
@@ -113,6 +115,7 @@ class Simulation {
   // is written, so that no frame comes from a broken state.
   void check_now();
   std::vector<ContactRecord> contacts() const;
+  // The due slot is done: its frames were handed to the writer (frames_written counts them).
   void mark_frame_written();
 
  private:

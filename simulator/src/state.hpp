@@ -70,8 +70,10 @@ struct State {
   double wall_angle = 0.0;         // rotation of the wall about y (rad)
   double wall_omega = 0.0;         // current angular velocity of the wall
 
-  // output bookkeeping
-  std::int64_t frames_written = 0;
+  // output bookkeeping: the next output slot to consider (OutputSpec) and the frames handed to
+  // the trajectory writer per stream ([kStreamCount], Stream order)
+  std::int64_t output_slot = 0;
+  std::vector<std::int64_t> frames_written = std::vector<std::int64_t>(kStreamCount, 0);
 
   // random generator state (std::mt19937_64 serialised), used by insertion
   std::string rng_state;

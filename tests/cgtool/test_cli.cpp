@@ -1,13 +1,16 @@
 // tumbler-cg as a program: a good run writes fields.h5 (with time blocks), cg-summary.json and
-// .vti files; every bad input (other schema major version, truncated file, contact fields
-// without contacts, unknown option, out-of-range values, missing files) exits with code 2 and a
-// message naming the file or the key and the allowed range.
+// .vti files; a stored 1.1 trajectory of tumbler-sim gives the fields stored with it; every bad
+// input (other schema major version, truncated file, contact fields without contacts, a window
+// the file's streams do not cover, unknown option, out-of-range values, missing files) exits
+// with code 2 and a message naming the file or the key and the allowed range.
 #include "h5io.hpp"
 #include "synthetic.hpp"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <array>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -34,8 +37,8 @@ Result run(const std::string& args, const std::string& dir) {
   return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, ss.str()};
 }
 
-// Eight particles in a box, four frames, one contact per frame.
-void write_small(const std::string& path, Scene s) {
+// Eight particles in a box, four frames, one contact per frame (adds the particles to s).
+std::vector<Frame> small_frames(Scene& s) {
   std::vector<Frame> frames;
   for (int p = 0; p < 8; ++p) {
     s.bulk_species.push_back(p % 2);
@@ -56,8 +59,10 @@ void write_small(const std::string& path, Scene s) {
     fr.contacts.push_back(c);
     frames.push_back(fr);
   }
-  cgtest::write_trajectory(path, s, frames);
+  return frames;
 }
+
+void write_small(const std::string& path, Scene s) { cgtest::write_trajectory(path, s, small_frames(s)); }
 
 TEST(Cli, GoodRunWritesFieldsBlocksSummaryAndVti) {
   const std::string dir = cgtest::temp_dir("cli_good");
@@ -92,16 +97,21 @@ TEST(Cli, GoodRunWritesFieldsBlocksSummaryAndVti) {
 TEST(Cli, OtherMajorVersionIsRefused) {
   const std::string dir = cgtest::temp_dir("cli_version");
   Scene s;
-  s.version = {2, 0};
+  s.version = {3, 0};
   write_small(dir + "/t.h5", s);
   Result r = run(dir + "/t.h5 -o " + dir + "/out -q", dir);
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("format version 2.0"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("format version 3.0"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("reads 1.x and 2.x"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find(dir + "/t.h5"), std::string::npos) << r.err;
-  // A newer minor version is read.
-  s.version = {1, 7};
-  write_small(dir + "/t17.h5", s);
-  EXPECT_EQ(run(dir + "/t17.h5 -o " + dir + "/out17 -q", dir).code, 0);
+  // Newer minor versions of both majors are read.
+  for (auto v : {std::array<int, 2>{1, 7}, std::array<int, 2>{2, 0}, std::array<int, 2>{2, 3}}) {
+    s.version = v;
+    const std::string name = "/t" + std::to_string(v[0]) + std::to_string(v[1]);
+    write_small(dir + name + ".h5", s);
+    Result ok = run(dir + name + ".h5 -o " + dir + name + " -q", dir);
+    EXPECT_EQ(ok.code, 0) << name << ": " << ok.err;
+  }
 }
 
 TEST(Cli, TruncatedFileIsRefused) {
@@ -116,9 +126,11 @@ TEST(Cli, TruncatedFileIsRefused) {
   EXPECT_NE(missing.err.find("does not exist"), std::string::npos) << missing.err;
 }
 
-TEST(Cli, ContactFieldsWithoutContactsAreRefused) {
-  const std::string dir = cgtest::temp_dir("cli_contacts");
+// Contact fields of a file without contacts are refused; other fields are fine.
+void contact_fields_without_contacts(int major) {
+  const std::string dir = cgtest::temp_dir("cli_contacts" + std::to_string(major));
   Scene s;
+  s.version = {major, 0};
   s.contacts_written = false;
   write_small(dir + "/t.h5", s);
   Result r = run(dir + "/t.h5 -o " + dir + "/out -q --set fields=density,contact_stress", dir);
@@ -132,6 +144,63 @@ TEST(Cli, ContactFieldsWithoutContactsAreRefused) {
   Result def = run(dir + "/t.h5 -o " + dir + "/out2 -q", dir);
   EXPECT_EQ(def.code, 0) << def.err;
   EXPECT_NE(def.err.find("contact-stress fields"), std::string::npos) << def.err;
+}
+
+TEST(Cli, ContactFieldsWithoutContactsAreRefused) {
+  for (int major : {1, 2}) {
+    SCOPED_TRACE("format " + std::to_string(major) + ".0");
+    contact_fields_without_contacts(major);
+  }
+}
+
+TEST(Cli, WindowTheStreamsCannotServeIsRefusedNamingTheirTimes) {
+  // 2.0: particle frames 1.00 .. 1.03 every 0.01, contact frames 1.02 .. 1.03.
+  const std::string dir = cgtest::temp_dir("cli_window");
+  Scene s;
+  s.version = {2, 0};
+  std::vector<Frame> frames = small_frames(s);
+  cgtest::write_trajectory(dir + "/t.h5", s, frames, {frames[2], frames[3]});
+  const std::string base = dir + "/t.h5 -o " + dir + "/out -q --set fields=density,contact_stress ";
+  Result r = run(base + "--set window.t_start=1 --set window.t_end=1.03", dir);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("trajectory '" + dir + "/t.h5': window [1, 1.03] is not covered: particle frames 1 .. 1.03 "
+                       "every 0.01, contact frames 1.02 .. 1.03 every 0.01; choose window.t_start/t_end within "
+                       "1.02 .. 1.03"),
+            std::string::npos)
+      << r.err;
+  // The default window is the contacts' range; kinetic fields alone take every particle frame.
+  Result ok = run(base, dir);
+  ASSERT_EQ(ok.code, 0) << ok.err;
+  std::ifstream js(dir + "/out/cg-summary.json");
+  EXPECT_EQ(nlohmann::json::parse(js)["frames"], 2);
+  Result kin = run(dir + "/t.h5 -o " + dir + "/kin -q --set fields=density,kinetic_stress", dir);
+  ASSERT_EQ(kin.code, 0) << kin.err;
+  std::ifstream kjs(dir + "/kin/cg-summary.json");
+  EXPECT_EQ(nlohmann::json::parse(kjs)["frames"], 4);
+}
+
+TEST(Cli, StoredFormat11TrajectoryGivesItsStoredFields) {
+  // tests/data/README.md: a file of tumbler-sim's 1.1 writer and the fields the tool made of it
+  // before it read 2.x.
+  const std::string dir = cgtest::temp_dir("cli_stored11");
+  const std::string data = TUMBLER_TEST_DATA_DIR;
+  Result r = run(data + "/trajectory-1.1.h5 -o " + dir + "/out -q --set grid.nx=16 --set grid.nz=16 --set blocks=2",
+                 dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  tumbler::cg::h5io::Reader got(dir + "/out/fields.h5"), want(data + "/trajectory-1.1-fields.h5");
+  EXPECT_EQ(got.attr_i64("/cg", "frames").at(0), 26);
+  for (const char* g : {"bulk", "spheres", "spheroids"})
+    for (const char* name : {"density", "momentum", "kinetic_stress", "contact_stress"}) {
+      const std::string ref = std::string("/") + g + "/" + name;
+      const std::vector<double> a = got.read_f64("/fields" + ref), b = want.read_f64(ref);
+      ASSERT_EQ(a.size(), b.size()) << ref;
+      double scale = 0;
+      for (double x : b) scale = std::max(scale, std::abs(x));
+      ASSERT_GT(scale, 0.0) << ref;
+      for (std::size_t k = 0; k < a.size(); ++k) ASSERT_NEAR(a[k], b[k], 1e-12 * scale) << ref << " at " << k;
+    }
+  const double S = want.attr_f64("/", "S").at(0);
+  EXPECT_NEAR(got.attr_f64("/segregation", "mean").at(0), S, 1e-12 * std::abs(S));
 }
 
 TEST(Cli, BadOptionsNameTheKeyAndTheRange) {

@@ -19,7 +19,8 @@ using namespace tumbler::cg;
 std::string make_scene(const std::string& dir, double friction) {
   const std::string path = dir + "/bed.toml";
   std::ofstream s(path);
-  s << "kind = \"box\"\nseed = 3\n\n[contact]\nfriction = " << friction << "\n\n[output]\ninterval = 0.1\n\n"
+  // Values as computed (precision "double"): the symmetry checked below is exact only for them.
+  s << "kind = \"box\"\nseed = 3\n\n[contact]\nfriction = " << friction << "\n\n[output]\ninterval = 0.1\nprecision = \"double\"\n\n"
     << "[box]\nlo = [0.0, 0.0, 0.0]\nhi = [6.0, 6.0, 20.0]\nperiodic = [true, true, false]\n"
     << "end_time = 40.0\noutput_start = 30.0\n\n"
     << "[[species]]\nname = \"spheres\"\nradius = 0.5\n\n"

@@ -90,7 +90,8 @@ State make_state(int n_bulk, int n_fixed, int n_pairs, std::uint64_t seed) {
   s.stage_start_time = random_double();
   s.wall_angle = -random_double();
   s.wall_omega = special(1);
-  s.frames_written = 77;
+  s.output_slot = 4242;
+  s.frames_written = {77, 15, 7};
   std::mt19937_64 gen(seed + 1);
   gen.discard(1000);
   std::ostringstream os;
@@ -148,6 +149,7 @@ void expect_identical(const State& a, const State& b) {
   expect_bits(a.stage_start_time, b.stage_start_time, "stage_start_time");
   expect_bits(a.wall_angle, b.wall_angle, "wall_angle");
   expect_bits(a.wall_omega, b.wall_omega, "wall_omega");
+  EXPECT_EQ(a.output_slot, b.output_slot);
   EXPECT_EQ(a.frames_written, b.frames_written);
   EXPECT_EQ(a.rng_state, b.rng_state);
   EXPECT_EQ(a.pending_insert, b.pending_insert);
@@ -160,7 +162,7 @@ void expect_identical(const State& a, const State& b) {
 TEST(Checkpoint, StateFieldsAreKnown) {
   // If this fails, State gained (or lost) a field: add it to kFields in checkpoint.cpp and to
   // expect_identical / make_state here, then update the size below.
-  EXPECT_EQ(sizeof(State), 472u);  // x86-64, libstdc++
+  EXPECT_EQ(sizeof(State), 496u);  // x86-64, libstdc++
   EXPECT_EQ(sizeof(Pair), 96u);     // and Pair: add new members to the pair_member lines
 }
 

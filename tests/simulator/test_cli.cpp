@@ -68,11 +68,14 @@ void expect_same_state(const State& a, const State& b) {
   }
 }
 
-void expect_same_frames(const fs::path& a, const fs::path& b, std::int64_t frames) {
+// The first `frames` particle frames and `contact_frames` contact frames (default: as many).
+void expect_same_frames(const fs::path& a, const fs::path& b, std::int64_t frames, std::int64_t contact_frames = -1) {
   for (std::int64_t f = 0; f < frames; ++f) {
     const auto pa = read_frame_positions(a.string(), f), pb = read_frame_positions(b.string(), f);
     ASSERT_EQ(pa.size(), pb.size());
     EXPECT_EQ(std::memcmp(pa.data(), pb.data(), sizeof(Vec3) * pa.size()), 0) << "frame " << f;
+  }
+  for (std::int64_t f = 0; f < (contact_frames < 0 ? frames : contact_frames); ++f) {
     const auto ca = read_frame_contacts(a.string(), f), cb = read_frame_contacts(b.string(), f);
     ASSERT_EQ(ca.size(), cb.size()) << "frame " << f;
     for (std::size_t k = 0; k < ca.size(); ++k) {
@@ -181,7 +184,7 @@ TEST(Cli, SigkillLeavesReadableTrajectoryAndResumable) {
   const TrajectoryInfo info = read_trajectory_info(out + "/trajectory.h5");
   EXPECT_GE(info.frames, 150);
   EXPECT_LT(info.frames, 801);
-  expect_same_frames(ref / "trajectory.h5", fs::path(out) / "trajectory.h5", info.frames);
+  expect_same_frames(ref / "trajectory.h5", fs::path(out) / "trajectory.h5", info.frames, info.contact_frames);
   // the periodic checkpoint (every 0.3 s of wall time) lets the run go on to the same end
   ASSERT_TRUE(fs::exists(out + "/checkpoint.h5"));
   ASSERT_EQ(run_sim({"-o", out, "-j", "2", "-q", "--resume"}, d / "log2"), 0) << slurp(d / "log2");

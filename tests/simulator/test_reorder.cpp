@@ -134,9 +134,13 @@ TEST(Reorder, TrajectoryAndContactsAreWrittenById) {
   a.step(), b.step();
   TempDir dir;
   const std::string pa = dir / "a.h5", pb = dir / "b.h5";
+  Model full = drum().model;  // values as computed, so that equal values stay equal
+  full.output.precision = Precision::Double;
   for (auto [sim, path] : {std::pair{&a, pa}, std::pair{&b, pb}}) {
-    auto w = TrajectoryWriter::create(path, drum().model, sim->state());
-    w->write_frame(drum().model, sim->state(), sim->contacts());
+    auto w = TrajectoryWriter::create(path, full, sim->state());
+    w->write_frame(Stream::Particles, sim->state());
+    w->write_frame(Stream::Contacts, sim->state(), sim->contacts());
+    w->finish();
   }
   const std::vector<Vec3> xa = read_frame_positions(pa, 0), xb = read_frame_positions(pb, 0);
   ASSERT_EQ(xa.size(), xb.size());

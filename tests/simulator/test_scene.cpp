@@ -94,7 +94,12 @@ void expect_same_model(const Model& a, const Model& b) {
   EXPECT_EQ(a.output.start, b.output.start);
   EXPECT_EQ(a.output.end, b.output.end);
   EXPECT_EQ(a.output.contacts, b.output.contacts);
-  EXPECT_EQ(a.output.single_precision, b.output.single_precision);
+  EXPECT_EQ(a.output.contacts_every, b.output.contacts_every);
+  EXPECT_EQ(a.output.contacts_start, b.output.contacts_start);
+  EXPECT_EQ(a.output.tracks_every, b.output.tracks_every);
+  EXPECT_EQ(a.output.tracks_start, b.output.tracks_start);
+  EXPECT_EQ(a.output.precision, b.output.precision);
+  EXPECT_EQ(a.output.decimals, b.output.decimals);
   EXPECT_EQ(a.output.checkpoint_interval_wall, b.output.checkpoint_interval_wall);
   EXPECT_EQ(a.output.progress_interval_wall, b.output.progress_interval_wall);
   EXPECT_EQ(a.drum_radius, b.drum_radius);
@@ -232,9 +237,16 @@ TEST(BuiltinDrum, RotationScheduleAndOutput) {
   EXPECT_NEAR(m.schedule.run_time, 11.5 * 2 * kPi / omega, 1e-9);
   EXPECT_NEAR(m.output.start, 10.0 * 2 * kPi / omega, 1e-9);
   EXPECT_EQ(m.output.end, m.schedule.run_time);
-  EXPECT_EQ(m.output.interval, 0.01);
+  // The stored streams of the paper drum (docs/benchmarks.md, "storage"): particles and contacts
+  // every 0.03 over the last 1.5 turns, tracks every 0.06 over the last 5.
+  EXPECT_EQ(m.output.interval, 0.03);
   EXPECT_TRUE(m.output.contacts);
-  EXPECT_FALSE(m.output.single_precision);
+  EXPECT_EQ(m.output.contacts_every, 1);
+  EXPECT_EQ(m.output.contacts_start, m.output.start);
+  EXPECT_EQ(m.output.tracks_every, 2);
+  EXPECT_NEAR(m.output.tracks_start, 6.5 * 2 * kPi / omega, 1e-9);
+  EXPECT_EQ(m.output.precision, Precision::Fixed);
+  EXPECT_EQ(m.output.decimals, 2);
   EXPECT_EQ(m.schedule.insert_count, (std::vector<int>{1000, 1000, 0}));
   EXPECT_EQ(m.schedule.settle_min_time, 10.0);
   EXPECT_EQ(m.schedule.settle_max_time, 300.0);
@@ -311,7 +323,7 @@ TEST(Overrides, ChangeValues) {
   EXPECT_NEAR(m.wall.omega, std::sqrt(0.04 * 2.0 / 15.0), 1e-15);
   EXPECT_EQ(m.seed, 7u);
   EXPECT_NEAR(m.law(0, 0).kn, 0.5 * (kPi * kPi + std::log(0.5) * std::log(0.5)) / 0.0025, 1e-9);
-  EXPECT_TRUE(m.output.single_precision);
+  EXPECT_EQ(m.output.precision, Precision::Single);
   EXPECT_EQ(m.gravity, Vec3(0, 0, -2));
   EXPECT_EQ(m.schedule.insert_count, (std::vector<int>{10, 1000, 0}));
   EXPECT_EQ(m.dt, 0.002);
