@@ -2,9 +2,11 @@
 // frame) into every field on --threads threads; the last line is JSON {"seconds","frames","threads"}.
 //
 // What it reads: a real trajectory of the paper drum (AR = 1) made once by tumbler-sim with
-// drum.rotations = 0.15 and drum.output_rotations = 0.02 (fill, settle, 0.15 turns, then 487
-// frames at Δt_out = 0.01), cached as <cache>/cg-drum/trajectory.h5 (about 180 MB). A paper run's
-// 36 500 frames (1.5 turns) take 40 minutes and 13.8 GB to make, so the benchmark re-reads the
+// drum.rotations = 0.15 and drum.output_rotations = 0.02 (fill, settle, 0.15 turns, then 0.02
+// turns of frames) and the default output (163 frames every 0.03, values to 2 decimals), cached
+// as <cache>/cg-drum/trajectory.h5; with --full-record the full record instead (487 frames every
+// 0.01 in double precision, about 180 MB, <cache>/cg-drum-full/). A paper run's frames take half an
+// hour to make, so the benchmark re-reads the
 // cached frames cyclically (each cycle shifted in time) until 36 500 frames are done: every
 // frame is read from the file and coarse-grained, as in a real run; the file is in the page
 // cache after the first cycle. Before the main run it times field subsets on --field-frames
@@ -24,8 +26,8 @@ using namespace tumbler::cg;
 
 namespace {
 
-std::string make_trajectory(const std::string& cache, const std::string& sim) {
-  const std::string dir = (fs::path(cache) / "cg-drum").string();
+std::string make_trajectory(const std::string& cache, const std::string& sim, bool full) {
+  const std::string dir = (fs::path(cache) / (full ? "cg-drum-full" : "cg-drum")).string();
   const std::string path = dir + "/trajectory.h5";
   if (fs::exists(dir + "/summary.json") && fs::exists(path)) {
     std::fprintf(stderr, "bench-cg: reading cached %s\n", path.c_str());
@@ -33,8 +35,9 @@ std::string make_trajectory(const std::string& cache, const std::string& sim) {
   }
   fs::remove_all(dir);
   fs::create_directories(dir);
-  const std::string cmd = sim + " -q -j 2 --set drum.rotations=0.15 --set drum.output_rotations=0.02 -o " + dir +
-                          " > " + dir + "/sim.log 2>&1";
+  const std::string output = full ? " --set output.precision=double --set output.interval=0.01" : "";
+  const std::string cmd = sim + " -q -j 2 --set drum.rotations=0.15 --set drum.output_rotations=0.02" + output +
+                          " -o " + dir + " > " + dir + "/sim.log 2>&1";
   std::fprintf(stderr, "bench-cg: making the drum trajectory once (cached in %s): %s\n", dir.c_str(), cmd.c_str());
   if (std::system(cmd.c_str()) != 0) {
     std::fprintf(stderr, "bench-cg: the simulator failed; see %s/sim.log\n", dir.c_str());
@@ -65,9 +68,11 @@ int main(int argc, char** argv) {
   app.add_option("--field-frames", field_frames, "frames for the per-field timings (0: skip)");
   app.add_option("--cache", cache, "folder for the cached trajectory");
   app.add_option("--sim", sim, "tumbler-sim executable");
+  bool full = false;
+  app.add_flag("--full-record", full, "read the full record (double, every 0.01) instead of the default output");
   CLI11_PARSE(app, argc, argv);
   try {
-    const std::string path = make_trajectory(cache, sim);
+    const std::string path = make_trajectory(cache, sim, full);
     {
       h5io::Reader f(path);
       const auto off = f.read_i64("/contacts/offset");

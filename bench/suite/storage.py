@@ -160,7 +160,8 @@ def describe(ctx, setup, ref, ref_info, noise, runs, default):
     md = (f"**Input.** One full-precision run, {made} ({frames} frames every {DT:g} with contacts, "
           f"{fmt(ref['bytes'] / 1e9, 3)} GB), the reference. Every variant is that run written again by tumbler-sim's "
           "own writer (`recode-trajectory`: every k-th frame as a particle frame, every m-th as a contact frame, the "
-          "values stored in double, single, or rounded to d decimal places by HDF5's scale-offset filter), so the "
+          "values stored in double, single, or rounded to d decimal places in the encoding of HDF5's scale-offset "
+          "filter), so the "
           "variants differ by their storage only. Each file is coarse-grained with cgtool's defaults (60², Lucy "
           "c = 1) and blocks = 2, and fitted with the pipeline's options. Label: precision, particle interval "
           "(/ contact interval where it differs).\n\n")

@@ -366,19 +366,22 @@ void Depositor::add_contacts(const double* x, const std::int32_t* ci, const std:
       const double xjs[3] = {xi[0] + d[0], xi[1] + d[1], xi[2] + d[2]};
       const double bj[3] = {bi[0] - d[0], bi[1] - d[1], bi[2] - d[2]};
       if (dd > 0) {
-        // Contact point on the line of centres (spheres): one segment x_i → x_j.
+        // Contact point on the line of centres (spheres): one segment x_i → x_j. "On the line"
+        // within what the file's storage keeps: the rounding of x_i, x_j and the point moves the
+        // point off the line by less than 4 times the stored values' absolute error.
         const double alpha = (bi[0] * d[0] + bi[1] * d[1] + bi[2] * d[2]) / dd;
         double off2 = 0;
         for (int a = 0; a < 3; ++a) off2 += (bi[a] - alpha * d[a]) * (bi[a] - alpha * d[a]);
         const double dr2 = d[0] * d[0] + (g_.xyz ? d[1] * d[1] : 0.0) + d[2] * d[2];
-        if (off2 <= 1e-18 * dd && con_[i] == con_[j]) {
+        const double on_line = 4 * m_.stored_abs_error + std::max(1e-9, 64 * m_.stored_rel_error) * std::sqrt(dd);
+        if (off2 <= on_line * on_line && con_[i] == con_[j]) {
           for (int a = 0; a < 3; ++a)
             for (int b = 0; b < 3; ++b) T[3 * a + b] = -f[a] * d[b] * scale_;
           add_segment(xi, d, T, con_[i], s);
           continue;
         }
         const double len_r = std::sqrt(dr2), shortest = 1e-3 * k_.cutoff();
-        if (off2 <= 1e-18 * dd && alpha * len_r > shortest && (1 - alpha) * len_r > shortest) {
+        if (off2 <= on_line * on_line && alpha * len_r > shortest && (1 - alpha) * len_r > shortest) {
           double Tj[9];
           for (int a = 0; a < 3; ++a)
             for (int b = 0; b < 3; ++b) {

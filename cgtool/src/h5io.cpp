@@ -4,6 +4,8 @@
 #include "errors.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <cstring>
 #include <filesystem>
 
 namespace tumbler::cg::h5io {
@@ -170,6 +172,13 @@ std::string Reader::attr_string(const std::string& object, const std::string& na
   return v[0];
 }
 
+std::size_t Reader::element_size(const std::string& dataset) const {
+  DsetH d(H5Dopen2(f_.get(), dataset.c_str(), H5P_DEFAULT));
+  if (!d.valid()) fail(dataset, "open dataset");
+  TypeH t(H5Dget_type(d.get()));
+  return t.valid() ? H5Tget_size(t.get()) : 0;
+}
+
 std::vector<hsize_t> Reader::dims(const std::string& dataset) const {
   DsetH d(H5Dopen2(f_.get(), dataset.c_str(), H5P_DEFAULT));
   if (!d.valid()) fail(dataset, "open dataset");
@@ -235,8 +244,80 @@ Reader::Series Reader::series(const std::string& dataset) const {
     std::vector<hsize_t> c(s.dims_.size());
     H5Pget_chunk(dcpl.get(), static_cast<int>(c.size()), c.data());
     s.chunk0_ = c[0];
+    // The scale-offset filter alone, D-scale, on little-endian float64 (its parameters: scale
+    // type, decimals, values per chunk, class 1 = float, size, sign, order 0 = little endian,
+    // whether a fill value is defined).
+    unsigned flags = 0, cd[20] = {};
+    std::size_t n_cd = 20;
+    if (H5Pget_nfilters(dcpl.get()) == 1 &&
+        H5Pget_filter2(dcpl.get(), 0, &flags, &n_cd, cd, 0, nullptr, nullptr) == H5Z_FILTER_SCALEOFFSET && n_cd >= 8 &&
+        cd[0] == H5Z_SO_FLOAT_DSCALE && cd[3] == 1 && cd[4] == 8 && cd[6] == 0 &&
+        H5Pget_fill_value(dcpl.get(), H5T_NATIVE_DOUBLE, &s.so_.fill) >= 0) {
+      s.so_.decimals = static_cast<int>(cd[1]);
+      s.so_.elements = cd[2];
+      s.so_.fill_defined = cd[7] == 1;
+    }
+    H5Eclear2(H5E_DEFAULT);
   }
   return s;
+}
+
+const double* Reader::Series::decoded_chunk(hsize_t c) const {
+  if (c == decoded_index_) return decoded_.data();
+  decoded_index_ = ~hsize_t{0};
+  const std::size_t n = so_.elements;
+  decoded_.resize(n);
+  hsize_t offset[8] = {};
+  offset[0] = c * chunk0_;
+  hsize_t bytes = 0;
+  std::uint32_t mask = 0;
+  constexpr std::size_t kHeader = 21;
+  bool ok = dims_.size() <= 8 && H5Dget_chunk_storage_size(d_.get(), offset, &bytes) >= 0 && bytes >= kHeader;
+  if (ok) {
+    raw_.resize(bytes);
+    ok = H5Dread_chunk(d_.get(), H5P_DEFAULT, offset, &mask, raw_.data()) >= 0 && mask == 0;
+  }
+  std::uint32_t minbits = 0;
+  double min = 0;
+  if (ok) {
+    for (int k = 0; k < 4; ++k) minbits |= static_cast<std::uint32_t>(raw_[static_cast<std::size_t>(k)]) << (8 * k);
+    std::uint64_t bits = 0;
+    for (int k = 0; k < 8; ++k) bits |= static_cast<std::uint64_t>(raw_[5 + static_cast<std::size_t>(k)]) << (8 * k);
+    std::memcpy(&min, &bits, sizeof min);
+    const std::size_t need = minbits == 64 ? 8 * n : (n * minbits + 7) / 8;
+    ok = raw_[4] == 8 && (minbits <= 56 || minbits == 64) && bytes >= kHeader + need;
+  }
+  if (!ok) {  // anything else (a chunk not yet written, an unusual encoding): the library decodes
+    H5Eclear2(H5E_DEFAULT);
+    const hsize_t first = c * chunk0_, count = std::min(chunk0_, size() - first);
+    read_raw(first, count, 1, H5T_NATIVE_DOUBLE, decoded_.data());  // (so_ is bypassed below)
+  } else if (minbits == 64) {
+    std::memcpy(decoded_.data(), raw_.data() + kHeader, 8 * n);
+  } else {
+    const double scale = std::pow(10.0, static_cast<double>(so_.decimals));
+    const std::uint64_t all_ones = (std::uint64_t{1} << minbits) - 1;
+    const unsigned char* p = raw_.data() + kHeader;
+    std::uint64_t acc = 0;
+    std::uint32_t have = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      while (have < minbits) acc = (acc << 8) | *p++, have += 8;
+      const std::uint64_t q = minbits == 0 ? 0 : (acc >> (have - minbits)) & all_ones;
+      have -= minbits;
+      decoded_[i] = so_.fill_defined && q == all_ones ? so_.fill
+                                                      : static_cast<double>(static_cast<long long>(q)) / scale + min;
+    }
+  }
+  decoded_index_ = c;
+  return decoded_.data();
+}
+
+void Reader::Series::read_decoded(hsize_t first, hsize_t count, hsize_t stride, double* out) const {
+  const hsize_t rec = record_elements();
+  for (hsize_t k = 0; k < count; ++k) {
+    const hsize_t r = first + k * stride, c = r / chunk0_;
+    const double* v = decoded_chunk(c) + (r - c * chunk0_) * rec;
+    std::copy(v, v + rec, out + k * rec);
+  }
 }
 
 hsize_t Reader::Series::record_elements() const {
@@ -264,7 +345,10 @@ void Reader::Series::read_raw(hsize_t first, hsize_t count, hsize_t stride, hid_
 }
 
 void Reader::Series::read(hsize_t first, hsize_t count, hsize_t stride, double* out) const {
-  read_raw(first, count, stride, H5T_NATIVE_DOUBLE, out);
+  if (so_.decimals >= 0 && count > 0 && stride > 0 && first + (count - 1) * stride < size())
+    read_decoded(first, count, stride, out);
+  else
+    read_raw(first, count, stride, H5T_NATIVE_DOUBLE, out);  // (its own message for a bad range)
 }
 void Reader::Series::read(hsize_t first, hsize_t count, hsize_t stride, std::int64_t* out) const {
   read_raw(first, count, stride, H5T_NATIVE_INT64, out);

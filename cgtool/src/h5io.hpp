@@ -82,6 +82,7 @@ class Reader {
   std::vector<std::string> attr_strings(const std::string& object, const std::string& name) const;
 
   std::vector<hsize_t> dims(const std::string& dataset) const;
+  std::size_t element_size(const std::string& dataset) const;  // bytes of the stored type
   std::vector<double> read_f64(const std::string& dataset) const;
   std::vector<std::int64_t> read_i64(const std::string& dataset) const;
   std::vector<std::string> read_strings(const std::string& dataset) const;
@@ -103,10 +104,24 @@ class Reader {
    private:
     friend class Reader;
     void read_raw(hsize_t first, hsize_t count, hsize_t stride, hid_t mtype, void* out) const;
+    // Float64 data in the encoding of HDF5's scale-offset filter (D-scale; tumbler-sim's "fixed"
+    // precision) is decoded here a chunk at a time, with the library's arithmetic (the same
+    // values), since the library's decoder costs about 8 ns a value.
+    void read_decoded(hsize_t first, hsize_t count, hsize_t stride, double* out) const;
+    const double* decoded_chunk(hsize_t c) const;  // the values of chunk c (the last one kept)
     std::string file_, name_;
     DsetH d_;
     std::vector<hsize_t> dims_;
     hsize_t chunk0_ = 0;  // records per chunk along the first axis (0: contiguous)
+    struct ScaleOffset {
+      int decimals = -1;  // >= 0: the dataset is encoded so
+      hsize_t elements = 0;  // values per chunk
+      bool fill_defined = false;
+      double fill = 0.0;
+    } so_;
+    mutable std::vector<unsigned char> raw_;
+    mutable std::vector<double> decoded_;
+    mutable hsize_t decoded_index_ = ~hsize_t{0};
   };
   Series series(const std::string& dataset) const;
 

@@ -168,6 +168,13 @@ void TrajectoryReader::read_meta() {
   for (int a = 0; a < 3; ++a) meta_.periodic[a] = boundary[a] == "periodic";
   auto written = f.attr_i64("/contacts", "written");
   meta_.contacts_written = written.size() == 1 && written[0] != 0;
+  meta_.stored_rel_error = f.element_size("/particles/bulk/position/value") == 4 ? 0x1p-24 : 0x1p-53;
+  if (f.has_attr("/tumbler", "precision") && f.attr_string("/tumbler", "precision") == "fixed") {
+    const auto d = f.attr_i64("/tumbler", "decimals");
+    if (d.size() != 1 || d[0] < 0 || d[0] > 15)
+      throw InputError("trajectory '" + p + "': /tumbler@decimals must be one integer in [0, 15] with precision \"fixed\"");
+    meta_.stored_abs_error = 0.5 * std::pow(10.0, -static_cast<double>(d[0]));
+  }
 }
 
 void TrajectoryReader::open_particle_series() {

@@ -64,6 +64,9 @@ struct TrajectoryMeta {
   Vec3 box_lo{}, box_edges{};
   std::array<bool, 3> periodic{};
   bool contacts_written = false;
+  // How exactly positions and contact points are stored: an absolute error (format 2.x "fixed":
+  // 0.5 10^-decimals) and a relative one (the rounding of the stored float type).
+  double stored_abs_error = 0.0, stored_rel_error = 0.0;
   StreamSpan particles;
   StreamSpan contacts;  // 2.x: counted by select_frames(true) only
   // The CG's frames (select_frames): their number, the time between consecutive ones (the

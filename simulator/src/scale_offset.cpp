@@ -34,6 +34,11 @@ void encode_scale_offset(const double* v, std::size_t n, int decimals, std::vect
     finite = finite && v[i] - v[i] == 0.0;  // false for NaN and infinities
   }
   const double scale = std::pow(10.0, decimals);
+  // The minimum on the 10^-decimals grid, so that a value is stored as the nearest multiple of
+  // 10^-decimals whatever chunk holds it (up to the decoder's float64 rounding).
+  double origin = std::floor(lo * scale) / scale;
+  if (origin > lo) origin -= 1.0 / scale;
+  lo = origin;
   const double span = (hi - lo) * scale;
   if (n == 0 || !finite || !(span < 0x1p53)) {  // stored whole: the decoder copies it back
     out.resize(kHeader + 8 * n);

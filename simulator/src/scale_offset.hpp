@@ -6,7 +6,9 @@
 //
 // The encoding (the HDF Group's format, read from its documentation and decoder): a 21-byte
 // header (minbits as 4 bytes little endian; the byte 8; the chunk's minimum as the 8 bytes of a
-// little-endian float64; 8 zero bytes), then each value's q = round((x - min) 10^D) in its low
+// little-endian float64, here the chunk's smallest value rounded down to a multiple of 10^-D, so
+// that every value is stored as its nearest multiple of 10^-D, whatever chunk holds it; 8 zero
+// bytes), then each value's q = round((x - min) 10^D) in its low
 // `minbits` bits, as one bit stream, most significant bit first, zero padded. The decoder gives
 // q / 10^D + min, or, where q has all minbits bits set, the dataset's fill value when one is
 // defined, so q never takes that value here. A chunk with a value that is not finite, or whose
@@ -19,8 +21,9 @@
 
 namespace tumbler::h5 {
 
-// Encodes the `n` float64 values of one whole chunk, keeping `decimals` decimal places (an
-// absolute error of at most 0.5 10^-decimals, plus the rounding of the decoder's arithmetic).
+// Encodes the `n` float64 values of one whole chunk, keeping `decimals` decimal places: each
+// value becomes its nearest multiple of 10^-decimals (an absolute error of at most
+// 0.5 10^-decimals), up to the rounding of the decoder's float64 arithmetic.
 // `out` is resized to the encoded size.
 void encode_scale_offset(const double* values, std::size_t n, int decimals, std::vector<unsigned char>& out);
 

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -254,6 +255,48 @@ TEST(Checkpoint, RefusesMissingForeignAndOtherVersionFiles) {
   write_checkpoint(truncated, make_model(), make_state(50, 10, 40, 4));
   fs::resize_file(truncated, fs::file_size(truncated) / 2);
   expect_error_naming([&] { read_checkpoint(truncated); }, truncated);
+
+  // A checkpoint of a format-1 trajectory's run (before 1.7) cannot be continued by this build.
+  const std::string v16 = dir / "v16.ckpt";
+  write_checkpoint(v16, make_model(), make_state(2, 1, 1, 3));
+  {
+    h5::File f = h5::File::open(v16, h5::Access::ReadWrite);
+    f.root().set_attr("format_version", std::vector<std::int32_t>{1, 6});
+  }
+  expect_error_naming([&] { read_checkpoint(v16); }, "start the run again");
+}
+
+// The trajectory writer's held frames come back exactly: every stream's counts and every column,
+// named by its path in the trajectory, real or integer, empty or not.
+TEST(Checkpoint, RoundTripsTheTrajectorysHeldFrames) {
+  TempDir dir;
+  const std::string path = dir / "run.ckpt";
+  PendingFrames p;
+  p.streams[0] = {128, 128, 3, {{"particles/bulk/position/value", false, {special(0), -0.0, 1.5, special(3)}, {}},
+                                {"particles/bulk/position/step", true, {}, {1000, 1010, 1020}},
+                                {"observables/wall_angle/value", false, {}, {}}}};
+  p.streams[1] = {41, 131072, 2, {{"contacts/i", true, {}, {7, 1999}}, {"contacts/offset", true, {}, {131100, 131250}}}};
+  p.streams[2] = {0, 0, 0, {}};
+  write_checkpoint(path, make_model(), make_state(5, 3, 6, 1), &p);
+  const Checkpoint c = read_checkpoint(path);
+  ASSERT_TRUE(c.has_pending);
+  for (int k = 0; k < kStreamCount; ++k) {
+    const PendingFrames::Part &a = p.streams[static_cast<std::size_t>(k)], &b = c.pending.streams[static_cast<std::size_t>(k)];
+    EXPECT_EQ(a.frames_on_disk, b.frames_on_disk) << k;
+    EXPECT_EQ(a.data_on_disk, b.data_on_disk) << k;
+    EXPECT_EQ(a.held, b.held) << k;
+    ASSERT_EQ(a.columns.size(), b.columns.size()) << k;
+    for (const PendingFrames::Column& col : a.columns) {
+      const auto it = std::find_if(b.columns.begin(), b.columns.end(),
+                                   [&](const PendingFrames::Column& x) { return x.name == col.name; });
+      ASSERT_NE(it, b.columns.end()) << col.name;
+      EXPECT_EQ(it->integer, col.integer) << col.name;
+      expect_bits(it->real, col.real, col.name.c_str());
+      EXPECT_EQ(it->ints, col.ints) << col.name;
+    }
+  }
+  write_checkpoint(path, make_model(), make_state(5, 3, 6, 1));  // before the trajectory is opened: none
+  EXPECT_FALSE(read_checkpoint(path).has_pending);
 }
 
 }  // namespace

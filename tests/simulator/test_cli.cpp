@@ -193,6 +193,37 @@ TEST(Cli, SigkillLeavesReadableTrajectoryAndResumable) {
   expect_same_frames(ref / "trajectory.h5", fs::path(out) / "trajectory.h5", 801);
 }
 
+// Each stream on its own schedule, all on the particle stream's slots (run-stage times k * 0.05,
+// steps 50 k): particles on every slot to t = 2 (41 frames), contacts on every 2nd (21), tracks
+// on every 3rd from t = 1 (slots 21, 24, ..., 39: 7).
+TEST(Cli, StreamsWriteOnTheirOwnSlots) {
+  const fs::path d = temp_dir("streams");
+  std::string text = gas_scene(2.0);
+  const auto at = text.find("interval = 0.05\n");
+  ASSERT_NE(at, std::string::npos);
+  text.insert(at + 16, "contacts_interval = 0.1\ntracks_interval = 0.15\n");
+  text.insert(text.find("end_time = 2\n") + 13, "tracks_start = 1.0\n");
+  const fs::path scene = write_scene(d, text);
+  const std::string out = (d / "out").string();
+  ASSERT_EQ(run_sim({"-s", scene.string(), "-o", out, "-j", "1", "-q"}, d / "log"), 0) << slurp(d / "log");
+  const std::string traj = out + "/trajectory.h5";
+  const TrajectoryInfo info = read_trajectory_info(traj);
+  EXPECT_EQ(info.frames, 41);
+  EXPECT_EQ(info.contact_frames, 21);
+  EXPECT_EQ(info.track_frames, 7);
+  for (std::int64_t f = 0; f < info.frames; ++f) EXPECT_EQ(read_frame_step(traj, Stream::Particles, f), 50 * f);
+  for (std::int64_t f = 0; f < info.contact_frames; ++f) EXPECT_EQ(read_frame_step(traj, Stream::Contacts, f), 100 * f);
+  for (std::int64_t f = 0; f < info.track_frames; ++f) {
+    EXPECT_EQ(read_frame_step(traj, Stream::Tracks, f), 50 * (21 + 3 * f));
+    // The same positions, each its nearest multiple of 10^-decimals in both streams (so equal up to
+    // the decoder's float64 rounding, though the chunks differ).
+    const auto a = read_frame_positions(traj, f, true), b = read_frame_positions(traj, 21 + 3 * f);
+    ASSERT_EQ(a.size(), b.size());
+    for (std::size_t p = 0; p < a.size(); ++p) EXPECT_LT((a[p] - b[p]).norm(), 1e-12) << "track frame " << f << ", particle " << p;
+  }
+  EXPECT_NE(slurp(out + "/summary.json").find("\"tracks\": 7"), std::string::npos) << slurp(out + "/summary.json");
+}
+
 TEST(Cli, SummaryHasTheDocumentedKeys) {
   const std::string s = slurp(reference_run() / "summary.json");
   for (const char* key : {"\"steps\"", "\"wall_seconds\"", "\"ms_per_step\"", "\"threads\"", "\"stage_seconds\"",

@@ -514,6 +514,7 @@ TEST(Trajectory, ScaleOffsetChunksDecodeThroughHdf5) {
         EXPECT_TRUE(std::memcmp(&want, &got, sizeof want) == 0) << k << ": " << want << " stored whole, read " << got;
       } else {
         EXPECT_LE(std::abs(got - want), 0.5e-3 * (1 + 1e-9)) << k;
+        EXPECT_NEAR(got * 1e3, std::round(got * 1e3), 1e-9) << k << ": not the nearest multiple of 10^-3";
       }
     }
   }
