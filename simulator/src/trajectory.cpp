@@ -21,7 +21,8 @@
 //     counter (an attribute would rewrite metadata in place).
 //  2. The file is opened with metadata-cache evictions off (h5::Access::Append), so metadata
 //     reaches the disk only inside H5Fflush (the superblock, with the file's end, last). There is
-//     no chunk cache: every chunk is written, and entered in the chunk index, inside H5Dwrite, and
+//     no chunk cache: every chunk is written, and entered in the chunk index, inside H5Dwrite (or
+//     H5Dwrite_chunk, for the chunks encoded here: scale_offset.hpp), and
 //     a flush writes the raw data it still holds (the sieve buffer) before any metadata. So
 //     between two flushes the disk only gains raw data beyond the end it records, or unfiltered
 //     index chunks updated in place (old bytes unchanged), and a frame whose chunks are all indexed
@@ -41,7 +42,8 @@
 //     aligned to a 4096-byte page (h5::Access::Append) and every chunk-index node fits in one
 //     (kIstoreK); object headers and the superblock are smaller. The kill-point test in
 //     tests/simulator/test_trajectory.cpp replays a flush's writes, stopping after each and at
-//     each page boundary inside each.
+//     each page boundary inside each (but inside the big data chunks, written beyond the end the
+//     file records).
 //  6. What is left: the chunk index of this format is a v1 B-tree, and appending to it splits
 //     nodes now and then; a split moves existing entries and the flush writes nodes in address
 //     order, the old node before the new one. A kill inside such a flush loses the last chunk of
