@@ -302,11 +302,13 @@ def stride_defaults(ctx, strides, sim_seconds):
                + ("not in proportion to the frames" if per01 > 1.3 * per1 else "about in proportion to the frames")
                + f" ({fmt(1e3 * per1, 2)} ms per frame at stride 1, {fmt(1e3 * per01, 2)} at Δt_out = 0.1). ")
     worst_rise = max(growth(r, ref) for r in strides[1:])
-    ctx.decide("stride", "1 (every frame written at output.interval = 0.01)", 1,
+    ctx.decide("stride", "1 (every frame written)", 1,
                ref["seconds"] < sim_seconds and worst_rise > 0,
                f"CG of every frame {fmt(ref['seconds'], 3)} s against {fmt(sim_seconds, 3)} s to simulate them; "
                f"fewer frames raise the worst field's uncertainty, by up to {pct(worst_rise)}")
-    md += (f"**Default: every written frame (stride 1, Δt_out = 0.01), unchanged.** The CG of all frames took "
+    md += (f"**Default: every written frame (stride 1), unchanged.** (This section's trajectory has frames every "
+           f"{DT_FRAME:g}; tumbler-sim writes every 0.03 by default, which the storage section measures against "
+           "0.01 on the paper drum.) The CG of all frames took "
            f"{fmt(ref['seconds'], 3)} s against {fmt(sim_seconds, 3)} s to simulate them, and every frame lowers the "
            "noise of Φ_g and Φ_k")
     if r01:
@@ -422,7 +424,7 @@ def kernel_defaults(ctx, widths):
 def defaults_text(ctx, strides, grids, widths, p, L, sim_seconds):
     """The defaults and why, with the numbers of this run (the wording follows the numbers)."""
     md = "### Defaults\n\n"
-    md += ("cgtool's defaults and pipeline/cg.toml agree: stride 1 (every written frame, Δt_out = 0.01), grid "
+    md += ("cgtool's defaults and pipeline/cg.toml agree: stride 1 (every written frame), grid "
            "60 × 60 over [−R, R]², Lucy, c = 1 (pipeline/cg.toml adds blocks = 10 for the fit's bootstrap). "
            "What this run says about each:\n\n")
     md += stride_defaults(ctx, strides, sim_seconds)
