@@ -16,18 +16,23 @@ int main(int argc, char** argv) {
   CLI::App app{"tumbler-sim: DEM of a bidisperse mixture in a rotating drum (or any scene file)"};
   std::string scene_path, out_dir = "run";
   std::vector<std::string> sets;
-  double aspect_ratio = -1.0;
+  std::string aspect_ratio;  // as typed: the scene reads and range-checks it like any override
   RunOptions opts;
   bool print_scene = false;
   app.add_option("-s,--scene", scene_path, "scene file (TOML, docs/scene.md); default: the paper's drum");
-  app.add_option("--ar", aspect_ratio, "aspect ratio of the spheroids (drum scenes; same as --set drum.aspect_ratio=...)");
+  app.add_option("--ar", aspect_ratio, "aspect ratio of the spheroids, 0.1 to 4 (drum scenes; same as --set drum.aspect_ratio=...)");
   app.add_option("--set", sets, "override a scene key, e.g. --set drum.rotations=1 (repeatable)");
-  app.add_option("-o,--out", out_dir, "output folder (trajectory.h5, checkpoint.h5, summary.json)");
-  app.add_option("-j,--threads", opts.threads, "OpenMP threads (default: OMP_NUM_THREADS or all cores)");
+  app.add_option("-o,--out", out_dir, "output folder (trajectory.h5, checkpoint.h5, summary.json); default: ./run");
+  app.add_option("-j,--threads", opts.threads, "OpenMP threads (default: OMP_NUM_THREADS or all cores)")
+      ->check(CLI::Range(1, 1024));
   app.add_flag("--resume", opts.resume, "continue from <out>/checkpoint.h5");
-  app.add_option("--max-steps", opts.max_steps, "stop with a checkpoint after this many steps");
+  app.add_option("--max-steps", opts.max_steps, "stop with a checkpoint after this many steps")
+      ->check(CLI::NonNegativeNumber);
   app.add_flag("--no-trajectory", [&](std::int64_t) { opts.write_trajectory = false; }, "write no trajectory file");
   app.add_flag("-q,--quiet", opts.quiet, "no progress lines or stage table");
+  app.footer("Exit codes: 0 done; 2 bad input (the message names the file, the key and the allowed range); "
+             "3 stopped with a checkpoint (a signal or --max-steps: continue with --resume); 4 failure "
+             "(insertion impossible, or the run became numerically unstable: failed.h5 holds the state).");
   app.add_flag("--print-scene", print_scene, "print the resolved scene (every key after defaults) and exit");
   try {
     app.parse(argc, argv);
@@ -59,7 +64,7 @@ int main(int argc, char** argv) {
       }
       ov[s.substr(0, eq)] = s.substr(eq + 1);
     }
-    if (aspect_ratio >= 0.0) ov["drum.aspect_ratio"] = std::to_string(aspect_ratio);
+    if (!aspect_ratio.empty()) ov["drum.aspect_ratio"] = aspect_ratio;
     Scene scene = scene_path.empty() ? parse_scene(builtin_drum_toml(), "<builtin:drum>", ov)
                                      : load_scene(scene_path, ov);
     if (print_scene) {

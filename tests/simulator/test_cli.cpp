@@ -243,6 +243,16 @@ TEST(Cli, BadInputExitsWithClearMessage) {
   EXPECT_EQ(run_sim({"--set", "contact.restitution=1.5", "-o", (d / "out").string()}, d / "log3"), 2);
   EXPECT_NE(slurp(d / "log3").find("contact.restitution"), std::string::npos) << slurp(d / "log3");
   EXPECT_NE(slurp(d / "log3").find("allowed"), std::string::npos) << slurp(d / "log3");
+  // --ar is read as typed, like any override: a negative value is out of range, not "not given"
+  for (const char* ar : {"-1", "0", "4.5", "abc"}) {
+    EXPECT_EQ(run_sim({"--ar", ar, "-o", (d / "out").string(), "-q"}, d / "log4"), 2) << ar;
+    EXPECT_NE(slurp(d / "log4").find("drum.aspect_ratio"), std::string::npos) << ar << ": " << slurp(d / "log4");
+  }
+  EXPECT_EQ(run_sim({"--ar", "2.5000001", "--print-scene"}, d / "log5"), 0);
+  EXPECT_NE(slurp(d / "log5").find("aspect_ratio = 2.5000001"), std::string::npos) << "the typed value, not 6 decimals";
+  for (const std::vector<std::string>& bad : {std::vector<std::string>{"-j", "-3"}, {"-j", "0"}, {"--max-steps", "-5"}})
+    EXPECT_EQ(run_sim({bad[0], bad[1], "-s", scene.string(), "-o", (d / "out").string(), "-q"}, d / "log6"), 2)
+        << bad[0] << " " << bad[1];
 }
 
 TEST(Cli, UnstableRunStopsWithMessageAndKeepsFailedState) {
