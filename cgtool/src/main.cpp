@@ -20,7 +20,7 @@ int main(int argc, char** argv) {
   app.add_option("-o,--output", outdir, "output directory (fields.h5, cg-summary.json, vti/)")->required();
   app.add_option("-c,--config", config, "options file (TOML)");
   app.add_option("--set", sets, "override an option, key=value (e.g. kernel.width=0.5)");
-  app.add_option("-j,--threads", threads, "threads")->check(CLI::Range(1, 1024));
+  app.add_option("-j,--threads", threads, "threads")->capture_default_str()->check(CLI::Range(1, 1024));
   app.add_flag("-q,--quiet", quiet, "no progress line");
   try {
     app.parse(argc, argv);

@@ -71,7 +71,12 @@ int main(int argc, char** argv) {
   app.add_option("--loss-scale", opt.loss_scale, "loss scale in units of the robust residual scale (> 0)")
       ->capture_default_str();
   app.add_option("--bootstrap", replicates, "bootstrap replicates over the time blocks (0: none)")->capture_default_str();
-  app.add_option("--seed", seed, "seed of the bootstrap's random draws")->capture_default_str();
+  // (A negative seed would wrap around to a huge unsigned one: refused, as every out-of-range value.)
+  app.add_option("--seed", seed, "seed of the bootstrap's random draws, >= 0")
+      ->capture_default_str()
+      ->check(CLI::Validator(
+          [](std::string& v) { return v.rfind('-', 0) == 0 ? "a seed is a whole number >= 0, not " + v : std::string(); },
+          "SEED >= 0"));
   app.add_flag("-q,--quiet", quiet, "no progress or summary lines");
   try {
     app.parse(argc, argv);

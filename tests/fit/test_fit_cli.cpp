@@ -138,6 +138,9 @@ TEST(FitCli, BadInputExitsTwoWithAClearMessage) {
   EXPECT_NE(err.find("--loss-scale"), std::string::npos) << err;
   EXPECT_EQ(run(kFit + " " + (dir / "missing.h5") + " -o " + (dir / "o"), dir / "err", &err), 2);
   EXPECT_NE(err.find("missing.h5"), std::string::npos) << err;
+  EXPECT_EQ(run(kFit + " " + (dir / "ok.h5") + " -o " + (dir / "o") + " --seed -1", dir / "err", &err), 2);
+  EXPECT_NE(err.find("--seed"), std::string::npos) << err;
+  EXPECT_NE(err.find(">= 0"), std::string::npos) << err;
 }
 
 // The report on a fields file from pipeline/synthetic_fields.py (c = 2): every figure it can draw
