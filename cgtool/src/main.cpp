@@ -12,6 +12,7 @@
 
 int main(int argc, char** argv) {
   CLI::App app{"tumbler-cg: coarse-grained partial fields, segregation terms and index from a trajectory"};
+  app.set_version_flag("--version", std::string("tumbler-cg ") + TUMBLER_VERSION);
   std::string input, outdir, config;
   std::vector<std::string> sets;
   int threads = 1;

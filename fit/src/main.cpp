@@ -60,6 +60,7 @@ int run(const std::string& fields_path, const std::string& out_dir, const FitOpt
 
 int main(int argc, char** argv) {
   CLI::App app{"tumbler-fit: the drag coefficient c of c φ^ν (u_n^ν − u_n) = Φ_k^ν + Φ_g^ν from a fields file"};
+  app.set_version_flag("--version", std::string("tumbler-fit ") + TUMBLER_VERSION);
   std::string fields_path, out_dir, loss = "huber";
   FitOptions opt;
   int replicates = 200;

@@ -14,6 +14,7 @@ using namespace tumbler;
 
 int main(int argc, char** argv) {
   CLI::App app{"tumbler-sim: DEM of a bidisperse mixture in a rotating drum (or any scene file)"};
+  app.set_version_flag("--version", std::string("tumbler-sim ") + TUMBLER_VERSION);
   std::string scene_path, out_dir = "run";
   std::vector<std::string> sets;
   std::string aspect_ratio;  // as typed: the scene reads and range-checks it like any override

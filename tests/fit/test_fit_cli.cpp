@@ -138,6 +138,7 @@ TEST(FitCli, BadInputExitsTwoWithAClearMessage) {
   EXPECT_NE(err.find("--loss-scale"), std::string::npos) << err;
   EXPECT_EQ(run(kFit + " " + (dir / "missing.h5") + " -o " + (dir / "o"), dir / "err", &err), 2);
   EXPECT_NE(err.find("missing.h5"), std::string::npos) << err;
+  EXPECT_EQ(std::system((kFit + " --version | grep -q '^tumbler-fit '").c_str()), 0);
   EXPECT_EQ(run(kFit + " " + (dir / "ok.h5") + " -o " + (dir / "o") + " --seed -1", dir / "err", &err), 2);
   EXPECT_NE(err.find("--seed"), std::string::npos) << err;
   EXPECT_NE(err.find(">= 0"), std::string::npos) << err;

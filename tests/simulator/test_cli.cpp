@@ -248,6 +248,8 @@ TEST(Cli, BadInputExitsWithClearMessage) {
     EXPECT_EQ(run_sim({"--ar", ar, "-o", (d / "out").string(), "-q"}, d / "log4"), 2) << ar;
     EXPECT_NE(slurp(d / "log4").find("drum.aspect_ratio"), std::string::npos) << ar << ": " << slurp(d / "log4");
   }
+  EXPECT_EQ(run_sim({"--version"}, d / "log7"), 0);
+  EXPECT_EQ(slurp(d / "log7").rfind("tumbler-sim ", 0), 0u) << slurp(d / "log7");
   EXPECT_EQ(run_sim({"--ar", "2.5000001", "--print-scene"}, d / "log5"), 0);
   EXPECT_NE(slurp(d / "log5").find("aspect_ratio = 2.5000001"), std::string::npos) << "the typed value, not 6 decimals";
   for (const std::vector<std::string>& bad : {std::vector<std::string>{"-j", "-3"}, {"-j", "0"}, {"--max-steps", "-5"}})
