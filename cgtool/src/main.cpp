@@ -7,6 +7,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 
@@ -34,9 +35,14 @@ int main(int argc, char** argv) {
     tumbler::cg::RunResult r = tumbler::cg::coarse_grain(input, o, threads, !quiet);
     for (const auto& n : r.notes) std::fprintf(stderr, "tumbler-cg: note: %s\n", n.c_str());
     tumbler::cg::write_outputs(r, outdir);
-    if (!quiet)
-      std::fprintf(stderr, "tumbler-cg: %lld frames in %.2f s; S = %g ± %g; wrote %s/fields.h5\n",
-                   static_cast<long long>(r.frames), r.seconds, r.S_mean, r.S_sem, outdir.c_str());
+    if (!quiet) {
+      // One half rotation has no standard error: say so rather than print "± nan".
+      char s_text[96];
+      if (std::isfinite(r.S_sem)) std::snprintf(s_text, sizeof s_text, "%g ± %g", r.S_mean, r.S_sem);
+      else std::snprintf(s_text, sizeof s_text, "%g (one half rotation: no standard error)", r.S_mean);
+      std::fprintf(stderr, "tumbler-cg: %lld frames in %.2f s; S = %s; wrote %s/fields.h5\n",
+                   static_cast<long long>(r.frames), r.seconds, s_text, outdir.c_str());
+    }
     return 0;
   } catch (const tumbler::cg::InputError& e) {
     std::fprintf(stderr, "tumbler-cg: error: %s\n", e.what());
