@@ -160,7 +160,8 @@ $(RESULTS)/AR%/.make/$(CG_NAME).opts: FORCE
 $(RESULTS)/AR%/.make/$(FIT_NAME).opts: FORCE
 	@$(call write_if_changed,$(FIT_ARGS))
 
-# Simulate. An interrupted run (checkpoint.h5, same options and binary) is resumed.
+# Simulate. An interrupted run (checkpoint.h5, same options and binary) is resumed; otherwise the
+# run starts afresh on purpose (its options or the binary changed), hence --force.
 ifneq ($(call frozen,sim),)
 $(RESULTS)/AR%/.make/sim.done:
 	$(missing_stage)
@@ -173,7 +174,7 @@ $(RESULTS)/AR%/.make/sim.done: $(RESULTS)/AR%/.make/sim.opts $(SIM_BIN)
 	  $(SIM_BIN) --resume -j $(SIM_THREADS) -o $(RESULTS)/AR$*; \
 	else \
 	  mv $(@D)/sim.attempt.new $(@D)/sim.attempt; \
-	  $(SIM_BIN) $$(cat $<) -j $(SIM_THREADS) -o $(RESULTS)/AR$*; \
+	  $(SIM_BIN) $$(cat $<) -j $(SIM_THREADS) -o $(RESULTS)/AR$* --force; \
 	fi
 	@rm -f $(@D)/sim.attempt.new
 	@touch $@

@@ -12,6 +12,24 @@
 
 using namespace tumbler;
 
+namespace {
+// What a fresh run into `out` would overwrite: "" when the folder holds no checkpoint, or the
+// checkpoint of a complete run; else where the interrupted run stands.
+std::string interrupted_run(const std::string& out) {
+  const std::string ckpt = (std::filesystem::path(out) / "checkpoint.h5").string();
+  if (!std::filesystem::exists(ckpt)) return "";
+  try {
+    const State s = read_checkpoint(ckpt).state;
+    if (s.stage == Stage::Done) return "";
+    char buf[128];
+    std::snprintf(buf, sizeof buf, "checkpoint.h5 at step %lld, t = %.6g", static_cast<long long>(s.step), s.time);
+    return buf;
+  } catch (const std::exception& e) {
+    return std::string("checkpoint.h5 that this build cannot read: ") + e.what();
+  }
+}
+}  // namespace
+
 int main(int argc, char** argv) {
   CLI::App app{"tumbler-sim: DEM of a bidisperse mixture in a rotating drum (or any scene file)"};
   app.set_version_flag("--version", std::string("tumbler-sim ") + TUMBLER_VERSION);
@@ -27,6 +45,8 @@ int main(int argc, char** argv) {
   app.add_option("-j,--threads", opts.threads, "OpenMP threads (default: OMP_NUM_THREADS or all cores)")
       ->check(CLI::Range(1, 1024));
   app.add_flag("--resume", opts.resume, "continue from <out>/checkpoint.h5");
+  bool force = false;
+  app.add_flag("--force", force, "start afresh even where <out> holds an interrupted run (its checkpoint and trajectory are replaced)");
   app.add_option("--max-steps", opts.max_steps, "stop with a checkpoint after this many steps")
       ->check(CLI::NonNegativeNumber);
   app.add_flag("--no-trajectory", [&](std::int64_t) { opts.write_trajectory = false; }, "write no trajectory file");
@@ -71,6 +91,14 @@ int main(int argc, char** argv) {
     if (print_scene) {
       std::cout << scene.model.resolved_toml;
       return kExitOk;
+    }
+    if (!force) {
+      if (const std::string why = interrupted_run(out_dir); !why.empty()) {
+        std::fprintf(stderr, "tumbler-sim: %s holds an interrupted run (%s); continue it with --resume, or start "
+                             "afresh with --force (which replaces its checkpoint and trajectory)\n",
+                     out_dir.c_str(), why.c_str());
+        return kExitBadInput;
+      }
     }
     return run(scene.model, std::move(scene.initial), opts);
   } catch (const SceneError& e) {

@@ -158,6 +158,27 @@ TEST(Cli, StopAndResumeIsBitIdentical) {
                     read_checkpoint(out + "/checkpoint.h5").state);
 }
 
+// A fresh run into a folder holding an interrupted run would overwrite its checkpoint and
+// trajectory: refused (exit 2, naming the folder, --resume and --force), nothing touched.
+TEST(Cli, FreshRunIntoAnInterruptedRunIsRefused) {
+  const fs::path d = temp_dir("fresh");
+  const fs::path scene = write_scene(d, gas_scene());
+  const std::string out = (d / "out").string();
+  ASSERT_EQ(run_sim({"-s", scene.string(), "-o", out, "-j", "1", "-q", "--max-steps", "1500"}, d / "log1"), 3);
+  const auto ckpt_time = fs::last_write_time(out + "/checkpoint.h5");
+  const auto traj_size = fs::file_size(out + "/trajectory.h5");
+  EXPECT_EQ(run_sim({"-s", scene.string(), "-o", out, "-j", "1", "-q"}, d / "log2"), 2);
+  const std::string log = slurp(d / "log2");
+  for (const char* needle : {"interrupted run", "--resume", "--force", "step 1500"})
+    EXPECT_NE(log.find(needle), std::string::npos) << needle << ": " << log;
+  EXPECT_NE(log.find(out), std::string::npos) << log;
+  EXPECT_EQ(fs::last_write_time(out + "/checkpoint.h5"), ckpt_time);
+  EXPECT_EQ(fs::file_size(out + "/trajectory.h5"), traj_size);
+  EXPECT_EQ(run_sim({"-s", scene.string(), "-o", out, "-j", "1", "-q", "--force"}, d / "log3"), 0) << slurp(d / "log3");
+  EXPECT_EQ(run_sim({"-s", scene.string(), "-o", out, "-j", "1", "-q"}, d / "log4"), 0)  // a complete run: no refusal
+      << slurp(d / "log4");
+}
+
 TEST(Cli, SigtermCheckpointsAndResumesBitIdentical) {
   const fs::path ref = long_reference_run();
   const fs::path d = temp_dir("sigterm");
