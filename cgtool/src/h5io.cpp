@@ -290,7 +290,7 @@ const double* Reader::Series::decoded_chunk(hsize_t c) const {
   if (!ok) {  // anything else (a chunk not yet written, an unusual encoding): the library decodes
     H5Eclear2(H5E_DEFAULT);
     const hsize_t first = c * chunk0_, count = std::min(chunk0_, size() - first);
-    read_raw(first, count, 1, H5T_NATIVE_DOUBLE, decoded_.data());  // (so_ is bypassed below)
+    read_raw(first, count, 1, H5T_NATIVE_DOUBLE, decoded_.data());  // read_raw: the library's own decoder
   } else if (minbits == 64) {
     std::memcpy(decoded_.data(), raw_.data() + kHeader, 8 * n);
   } else {

@@ -246,7 +246,7 @@ struct TrajectoryWriter::Impl {
   // flush writes) to drop the metadata cache; the held frames stay.
   void cycle() {
     const std::string path = file.file_name();
-    PendingFrames held = take_pending();
+    PendingFrames held = held_frames(/*move=*/true);
     layout = Layout{};  // closes every dataset before the file
     file.close();
     file = h5::File::open(path, h5::Access::Append);
@@ -254,15 +254,17 @@ struct TrajectoryWriter::Impl {
     layout = open_layout(root, real, static_cast<hsize_t>(n_bulk), chunks, false, tracks);
     restore(held);
   }
-  // The held frames and counts, moved out of the columns.
-  PendingFrames take_pending() {
+  // The held frames and counts, copied (for a checkpoint) or moved out of the columns.
+  PendingFrames held_frames(bool move) {
     PendingFrames p;
     for (int k = 0; k < kStreamCount; ++k) {
       StreamFiles* st = layout.stream(static_cast<Stream>(k));
       if (!st) continue;
       PendingFrames::Part& part = p.streams[static_cast<std::size_t>(k)];
       part.frames_on_disk = st->frames_on_disk, part.data_on_disk = st->data_on_disk, part.held = st->held;
-      for (Column* c : st->columns()) part.columns.push_back({c->name(), c->integer, std::move(c->real), std::move(c->ints)});
+      for (Column* c : st->columns())
+        part.columns.push_back(move ? PendingFrames::Column{c->name(), c->integer, std::move(c->real), std::move(c->ints)}
+                                    : PendingFrames::Column{c->name(), c->integer, c->real, c->ints});
     }
     return p;
   }
@@ -536,19 +538,7 @@ void TrajectoryWriter::finish() {
   m.broken = false;
 }
 
-PendingFrames TrajectoryWriter::pending() const {
-  PendingFrames p;
-  for (int k = 0; k < kStreamCount; ++k) {
-    StreamFiles* st = impl_->layout.stream(static_cast<Stream>(k));
-    if (!st) continue;
-    PendingFrames::Part& part = p.streams[static_cast<std::size_t>(k)];
-    part.frames_on_disk = st->frames_on_disk;
-    part.data_on_disk = st->data_on_disk;
-    part.held = st->held;
-    for (Column* c : st->columns()) part.columns.push_back({c->name(), c->integer, c->real, c->ints});
-  }
-  return p;
-}
+PendingFrames TrajectoryWriter::pending() const { return impl_->held_frames(/*move=*/false); }
 
 std::int64_t TrajectoryWriter::frames(Stream s) const {
   const StreamFiles* st = impl_->layout.stream(s);
